@@ -1,0 +1,122 @@
+//! Options of a tag: mode, chart, shape. Plain data with `Default`, parsed from text at the
+//! boundary.
+
+use std::str::FromStr;
+
+use crate::MeshError;
+
+/// Which reading of the paper to run (ALGORITHM.md, "MT").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Disk-preserving admission: every region is a topological disk, nested and ordered.
+    #[default]
+    Robust,
+    /// The paper read literally (two passes, initial rings `>= i` only); kept for comparison.
+    Faithful,
+}
+
+/// Where the 2-D box tests happen (ALGORITHM.md, "Chart").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ChartKind {
+    /// Discrete exponential map from the seed centre, with upwind averaging.
+    #[default]
+    Exp,
+    /// Orthogonal projection onto the seed quad's plane (the paper's screen space).
+    Planar,
+}
+
+/// How the anchor vectors are made from the seed quad (ALGORITHM.md, "MS" step 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Shape {
+    /// Smallest square (or `aspect` rectangle turned by `angle`) containing the seed quad.
+    #[default]
+    Square,
+    /// The seed quad itself, scaled up level by level (the paper).
+    Seed,
+}
+
+/// Everything a tag can be asked for besides the seed face and the level count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TagOptions {
+    /// Robust (default) or faithful.
+    pub mode: Mode,
+    /// Exponential map (default) or planar projection.
+    pub chart: ChartKind,
+    /// Square (default) or the seed quad.
+    pub shape: Shape,
+    /// Length over width of the wound box for `Shape::Square`; 1 is a square. Must be > 0.
+    pub aspect: f64,
+    /// Direction of the long side, radians in the chart, 0 = along the seed's `p0 -> p1`.
+    pub angle: f64,
+}
+
+impl Default for TagOptions {
+    fn default() -> Self {
+        TagOptions { mode: Mode::Robust, chart: ChartKind::Exp, shape: Shape::Square, aspect: 1.0, angle: 0.0 }
+    }
+}
+
+impl TagOptions {
+    /// Checks the numeric options; enums are valid by construction.
+    pub fn validate(&self) -> Result<(), MeshError> {
+        if !(self.aspect.is_finite() && self.aspect > 0.0) {
+            return Err(MeshError::InvalidOption {
+                name: "aspect",
+                value: self.aspect.to_string(),
+                expected: "a finite number > 0",
+            });
+        }
+        if !self.angle.is_finite() {
+            return Err(MeshError::InvalidOption {
+                name: "angle",
+                value: self.angle.to_string(),
+                expected: "a finite number of radians",
+            });
+        }
+        Ok(())
+    }
+}
+
+macro_rules! parse_enum {
+    ($ty:ty, $name:literal, $expected:literal, $($text:literal => $variant:expr),+) => {
+        impl FromStr for $ty {
+            type Err = MeshError;
+            fn from_str(s: &str) -> Result<Self, MeshError> {
+                match s {
+                    $($text => Ok($variant),)+
+                    other => Err(MeshError::InvalidOption {
+                        name: $name,
+                        value: format!("{other:?}"),
+                        expected: $expected,
+                    }),
+                }
+            }
+        }
+    };
+}
+
+parse_enum!(Mode, "mode", "\"robust\" or \"faithful\"", "robust" => Mode::Robust, "faithful" => Mode::Faithful);
+parse_enum!(ChartKind, "chart", "\"exp\" or \"planar\"", "exp" => ChartKind::Exp, "planar" => ChartKind::Planar);
+parse_enum!(Shape, "shape", "\"square\" or \"seed\"", "square" => Shape::Square, "seed" => Shape::Seed);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_known_names_and_names_the_valid_ones_otherwise() {
+        assert_eq!("faithful".parse::<Mode>().unwrap(), Mode::Faithful);
+        assert_eq!("planar".parse::<ChartKind>().unwrap(), ChartKind::Planar);
+        assert_eq!("seed".parse::<Shape>().unwrap(), Shape::Seed);
+        let err = "round".parse::<Shape>().unwrap_err().to_string();
+        assert!(err.contains("\"round\"") && err.contains("square"), "{err}");
+    }
+
+    #[test]
+    fn rejects_non_positive_aspect() {
+        let o = TagOptions { aspect: 0.0, ..Default::default() };
+        assert!(o.validate().unwrap_err().to_string().contains("aspect"));
+        let o = TagOptions { aspect: f64::NAN, ..Default::default() };
+        assert!(o.validate().is_err());
+    }
+}
