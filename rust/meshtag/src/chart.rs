@@ -1,1 +1,258 @@
-//! placeholder
+//! The chart: 2-D coordinates for every patch vertex, where all box tests happen
+//! (ALGORITHM.md, "Chart").
+//!
+//! `Planar` projects onto the seed quad's plane. `Exp` is a discrete exponential map
+//! (Schmidt, Grimm & Wyvill 2006): Dijkstra over patch edges from the seed; a vertex's position
+//! is the weighted average of the estimates from its settled neighbours ("upwind averaging"),
+//! each estimate being the neighbour's position plus the edge vector expressed in the
+//! neighbour's tangent frame; frames are carried from the Dijkstra parent by the minimal
+//! rotation between vertex normals.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use glam::{DQuat, DVec2, DVec3};
+
+use crate::leveling::Patch;
+use crate::seed::{SeedQuad, tangent_frame};
+use crate::{ChartKind, Topology};
+
+/// A tangent frame: `[e1, e2, normal]`.
+type Frame = [DVec3; 3];
+
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    dist: f64,
+    vertex: u32,
+    parent: u32,
+}
+impl PartialEq for Entry {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    // Min-heap on distance; ties broken by vertex then parent, for determinism.
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.dist
+            .total_cmp(&self.dist)
+            .then(o.vertex.cmp(&self.vertex))
+            .then(o.parent.cmp(&self.parent))
+    }
+}
+
+/// Chart coordinates of the patch's vertices, indexed by local vertex id. Grows with the patch.
+#[derive(Debug, Clone)]
+pub(crate) struct Chart {
+    kind: ChartKind,
+    center: DVec3,
+    seed_frame: Frame,
+    /// Chart position per local vertex.
+    pub uv: Vec<DVec2>,
+    frames: Vec<Frame>,
+    dist: Vec<f64>,
+    settled: Vec<bool>,
+    heap: BinaryHeap<Entry>,
+    /// `false`: single-parent estimates only (kept to measure upwind averaging against).
+    pub upwind: bool,
+}
+
+impl Chart {
+    /// Charts the level-0 vertices: their projection onto the seed plane. O(level 0).
+    pub fn new(kind: ChartKind, seed: &SeedQuad, topo: &Topology, patch: &Patch) -> Chart {
+        let seed_frame = [seed.e1, seed.e2, seed.normal];
+        let mut chart = Chart {
+            kind,
+            center: seed.center,
+            seed_frame,
+            uv: Vec::new(),
+            frames: Vec::new(),
+            dist: Vec::new(),
+            settled: Vec::new(),
+            heap: BinaryHeap::new(),
+            upwind: true,
+        };
+        chart.resize(patch.verts.len());
+        for (local, &v) in patch.verts.iter().enumerate() {
+            let p = topo.position(v);
+            chart.uv[local] = chart.project(p);
+            chart.dist[local] = p.distance(seed.center);
+            chart.frames[local] = transport(seed_frame, vertex_normal_or(topo, v, seed.normal));
+            chart.settled[local] = true;
+        }
+        chart
+    }
+
+    /// Orthogonal projection onto the seed plane, in the seed frame.
+    pub fn project(&self, p: DVec3) -> DVec2 {
+        let d = p - self.center;
+        DVec2::new(d.dot(self.seed_frame[0]), d.dot(self.seed_frame[1]))
+    }
+
+    fn resize(&mut self, n: usize) {
+        self.uv.resize(n, DVec2::ZERO);
+        self.frames.resize(n, self.seed_frame);
+        self.dist.resize(n, f64::INFINITY);
+        self.settled.resize(n, false);
+    }
+
+    /// Charts the vertices of patch faces `first_new_face..`. O(new faces · degree · log).
+    pub fn extend(&mut self, topo: &Topology, patch: &Patch, first_new_face: usize) {
+        self.resize(patch.verts.len());
+        if self.kind == ChartKind::Planar {
+            for local in 0..patch.verts.len() {
+                if !self.settled[local] {
+                    self.uv[local] = self.project(topo.position(patch.verts[local]));
+                    self.settled[local] = true;
+                }
+            }
+            return;
+        }
+        for lf in first_new_face..patch.faces.len() {
+            let corners = patch.face_corners(lf);
+            let k = corners.len();
+            for j in 0..k {
+                let (a, b) = (corners[j], corners[(j + 1) % k]);
+                for (s, t) in [(a, b), (b, a)] {
+                    if self.settled[s as usize] && !self.settled[t as usize] {
+                        self.push(topo, patch, s, t);
+                    }
+                }
+            }
+        }
+        while let Some(Entry {
+            vertex,
+            parent,
+            dist,
+        }) = self.heap.pop()
+        {
+            let w = vertex as usize;
+            if self.settled[w] {
+                continue;
+            }
+            self.settle(topo, patch, w, parent as usize, dist);
+            patch.for_each_neighbor(topo, vertex, |x| {
+                if !self.settled[x as usize] {
+                    self.push(topo, patch, vertex, x);
+                }
+            });
+        }
+    }
+
+    fn push(&mut self, topo: &Topology, patch: &Patch, from: u32, to: u32) {
+        let len = topo
+            .position(patch.verts[from as usize])
+            .distance(topo.position(patch.verts[to as usize]));
+        self.heap.push(Entry {
+            dist: self.dist[from as usize] + len,
+            vertex: to,
+            parent: from,
+        });
+    }
+
+    fn settle(&mut self, topo: &Topology, patch: &Patch, w: usize, parent: usize, dist: f64) {
+        let gw = patch.verts[w];
+        let pw = topo.position(gw);
+        let mut sources: Vec<usize> = Vec::new();
+        if self.upwind {
+            patch.for_each_neighbor(topo, w as u32, |u| {
+                if self.settled[u as usize] && !sources.contains(&(u as usize)) {
+                    sources.push(u as usize);
+                }
+            });
+        }
+        if sources.is_empty() {
+            sources.push(parent);
+        }
+        let (mut sum, mut weight) = (DVec2::ZERO, 0.0);
+        for u in sources {
+            let (est, len2) = self.estimate(u, pw - topo.position(patch.verts[u]));
+            // Inverse squared edge length; a zero-length edge decides alone.
+            let wgt = if len2 > 0.0 { 1.0 / len2 } else { 1e300 };
+            sum += est * wgt;
+            weight += wgt;
+        }
+        self.uv[w] = sum / weight;
+        self.dist[w] = dist;
+        self.frames[w] = transport(
+            self.frames[parent],
+            vertex_normal_or(topo, gw, self.frames[parent][2]),
+        );
+        self.settled[w] = true;
+    }
+
+    /// The estimate of a neighbour at offset `e` from settled vertex `u`: `u`'s chart position
+    /// plus `e` projected onto `u`'s tangent plane, rescaled to its length.
+    fn estimate(&self, u: usize, e: DVec3) -> (DVec2, f64) {
+        let [e1, e2, n] = self.frames[u];
+        let len2 = e.length_squared();
+        let t = e - n * n.dot(e);
+        let tl2 = t.length_squared();
+        let t = if tl2 > 0.0 {
+            t * (len2 / tl2).sqrt()
+        } else {
+            t
+        };
+        (self.uv[u] + DVec2::new(t.dot(e1), t.dot(e2)), len2)
+    }
+
+    /// A chart point carried back to space: through the seed plane (planar), or from the
+    /// nearest charted vertex along its tangent frame (exp). O(patch vertices).
+    pub fn to_space(&self, topo: &Topology, patch: &Patch, q: DVec2) -> DVec3 {
+        if self.kind == ChartKind::Planar {
+            let [e1, e2, _] = self.seed_frame;
+            return self.center + e1 * q.x + e2 * q.y;
+        }
+        let nearest = (0..self.uv.len())
+            .filter(|&u| self.settled[u])
+            .min_by(|&a, &b| {
+                self.uv[a]
+                    .distance_squared(q)
+                    .total_cmp(&self.uv[b].distance_squared(q))
+            })
+            .expect("level 0 is charted");
+        let [e1, e2, _] = self.frames[nearest];
+        let d = q - self.uv[nearest];
+        topo.position(patch.verts[nearest]) + e1 * d.x + e2 * d.y
+    }
+}
+
+fn vertex_normal_or(topo: &Topology, v: u32, fallback: DVec3) -> DVec3 {
+    let n = topo.vertex_normal(v);
+    if n == DVec3::ZERO { fallback } else { n }
+}
+
+/// Carries a frame onto the tangent plane of `normal` by the minimal rotation between normals.
+fn transport(frame: Frame, normal: DVec3) -> Frame {
+    let [e1, _, n] = frame;
+    let rotated = if n.dot(normal) > -0.999_999 {
+        DQuat::from_rotation_arc(n, normal) * e1
+    } else {
+        e1
+    };
+    let (e1, e2) = tangent_frame(normal, &[rotated, frame[1]]);
+    [e1, e2, normal]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transport_keeps_a_right_handed_orthonormal_frame() {
+        let f = [DVec3::X, DVec3::Y, DVec3::Z];
+        let n = DVec3::new(0.3, -0.2, 1.0).normalize();
+        let [a, b, c] = transport(f, n);
+        assert!((a.length() - 1.0).abs() < 1e-12 && (b.length() - 1.0).abs() < 1e-12);
+        assert!(a.dot(c).abs() < 1e-12 && b.dot(c).abs() < 1e-12);
+        assert!((a.cross(b) - c).length() < 1e-12);
+        // Minimal rotation: e1 stays close to X.
+        assert!(a.dot(DVec3::X) > 0.95);
+    }
+}

@@ -1,1 +1,345 @@
-//! placeholder
+//! ML — mesh leveling (Section 3.2): the patch of initial rings, grown lazily; level boxes
+//! `B^i`, their pinwheel sub-boxes `b_d`, and anchor snapping.
+
+use glam::DVec2;
+use robust::{Coord, orient2d};
+use rustc_hash::FxHashMap;
+
+use crate::Topology;
+use crate::chart::Chart;
+
+/// The faces visited by ML, with local indices for faces and vertices. Everything here is
+/// O(patch): the patch grows one initial ring at a time and never touches the rest of the mesh.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Patch {
+    /// Global id per local face.
+    pub faces: Vec<u32>,
+    /// Initial ring per local face (ring 0 = level 0).
+    pub ring: Vec<u32>,
+    face_index: FxHashMap<u32, u32>,
+    /// Local vertex ids of each local face's corners: `corners[corner_offsets[f]..]`.
+    corners: Vec<u32>,
+    corner_offsets: Vec<u32>,
+    /// Global id per local vertex.
+    pub verts: Vec<u32>,
+    vert_index: FxHashMap<u32, u32>,
+    /// Local vertices with a face outside the patch.
+    pub frontier: Vec<u32>,
+    /// Rings grown so far.
+    pub rings: u32,
+    /// The connected component has no more faces to grow into.
+    pub exhausted: bool,
+}
+
+impl Patch {
+    /// A patch holding the level-0 faces as ring 0.
+    pub fn new(topo: &Topology, level0: &[u32]) -> Patch {
+        let mut p = Patch {
+            corner_offsets: vec![0],
+            ..Default::default()
+        };
+        for &f in level0 {
+            p.add_face(topo, f, 0);
+        }
+        p.frontier = p.outer_vertices(topo, 0);
+        p
+    }
+
+    fn add_face(&mut self, topo: &Topology, f: u32, ring: u32) {
+        let local = self.faces.len() as u32;
+        self.face_index.insert(f, local);
+        self.faces.push(f);
+        self.ring.push(ring);
+        for &v in topo.face(f) {
+            let next = self.verts.len() as u32;
+            let lv = *self.vert_index.entry(v).or_insert(next);
+            if lv == next {
+                self.verts.push(v);
+            }
+            self.corners.push(lv);
+        }
+        self.corner_offsets.push(self.corners.len() as u32);
+    }
+
+    /// Local id of global face `f`, if it is in the patch.
+    #[inline]
+    pub fn local_face(&self, f: u32) -> Option<u32> {
+        self.face_index.get(&f).copied()
+    }
+
+    /// Local id of global vertex `v`, if it is in the patch.
+    #[inline]
+    pub fn local_vertex(&self, v: u32) -> Option<u32> {
+        self.vert_index.get(&v).copied()
+    }
+
+    /// Local corner ids of local face `lf`.
+    #[inline]
+    pub fn face_corners(&self, lf: usize) -> &[u32] {
+        &self.corners[self.corner_offsets[lf] as usize..self.corner_offsets[lf + 1] as usize]
+    }
+
+    /// Whether some face around global vertex `v` is outside the patch.
+    fn has_outside_face(&self, topo: &Topology, v: u32) -> bool {
+        topo.vertex_faces(v)
+            .iter()
+            .any(|f| !self.face_index.contains_key(f))
+    }
+
+    /// Distinct local vertices of faces `first..` that have a face outside the patch.
+    fn outer_vertices(&self, topo: &Topology, first: usize) -> Vec<u32> {
+        let mut out: Vec<u32> = (first..self.faces.len())
+            .flat_map(|lf| self.face_corners(lf).iter().copied())
+            .filter(|&lv| self.has_outside_face(topo, self.verts[lv as usize]))
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// Grows one initial ring: every face sharing a vertex with the frontier. Returns the local
+    /// id of the first new face. O(new ring · degree).
+    pub fn grow_ring(&mut self, topo: &Topology) -> usize {
+        let first = self.faces.len();
+        let ring = self.rings + 1;
+        let frontier = std::mem::take(&mut self.frontier);
+        for &lv in &frontier {
+            for &f in topo.vertex_faces(self.verts[lv as usize]) {
+                if !self.face_index.contains_key(&f) {
+                    self.add_face(topo, f, ring);
+                }
+            }
+        }
+        if self.faces.len() == first {
+            self.exhausted = true;
+        } else {
+            self.rings = ring;
+        }
+        self.frontier = self.outer_vertices(topo, first);
+        first
+    }
+
+    /// Calls `f` with each local vertex joined to local vertex `lv` by an edge of a patch face.
+    pub fn for_each_neighbor(&self, topo: &Topology, lv: u32, mut f: impl FnMut(u32)) {
+        let v = self.verts[lv as usize];
+        for &g in topo.vertex_faces(v) {
+            let Some(lg) = self.local_face(g) else {
+                continue;
+            };
+            let cs = self.face_corners(lg as usize);
+            let k = cs.len();
+            let j = cs
+                .iter()
+                .position(|&c| c == lv)
+                .expect("a face around v holds v");
+            f(cs[(j + 1) % k]);
+            f(cs[(j + k - 1) % k]);
+        }
+    }
+}
+
+/// A convex quad in the chart, corners counter-clockwise: a level box `B^i`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Quad(pub [DVec2; 4]);
+
+#[inline]
+fn coord(p: DVec2) -> Coord<f64> {
+    Coord { x: p.x, y: p.y }
+}
+
+impl Quad {
+    /// Signed distance of `x` from anchor line `d` (`p_d -> p_{d+1}`), positive on the left
+    /// (inside). The sign comes from Shewchuk's exact orient2d.
+    #[inline]
+    pub fn side(&self, d: usize, x: DVec2) -> f64 {
+        let (a, b) = (self.0[d % 4], self.0[(d + 1) % 4]);
+        let len = a.distance(b);
+        let o = orient2d(coord(a), coord(b), coord(x));
+        if len > 0.0 { o / len } else { o }
+    }
+
+    /// Inside or on the boundary, within `tol` (a positive `tol` widens the quad).
+    pub fn contains(&self, x: DVec2, tol: f64) -> bool {
+        (0..4).all(|d| self.side(d, x) >= -tol)
+    }
+
+    /// Strictly inside, by more than `tol`.
+    pub fn strictly_contains(&self, x: DVec2, tol: f64) -> bool {
+        (0..4).all(|d| self.side(d, x) > tol)
+    }
+
+    /// Every corner turns left, by more than `tol` relative to the edge lengths.
+    pub fn is_strictly_convex(&self, tol: f64) -> bool {
+        (0..4).all(|d| {
+            self.side(d, self.0[(d + 2) % 4]) > tol && self.side(d, self.0[(d + 3) % 4]) > tol
+        })
+    }
+
+    /// Strictly convex and holding `inner` strictly inside.
+    pub fn surrounds(&self, inner: &Quad, tol: f64) -> bool {
+        self.is_strictly_convex(tol) && inner.0.iter().all(|&c| self.strictly_contains(c, tol))
+    }
+
+    /// Mean of the corners.
+    pub fn centroid(&self) -> DVec2 {
+        self.0.iter().sum::<DVec2>() / 4.0
+    }
+
+    /// Unit direction of anchor line `d`.
+    pub fn direction(&self, d: usize) -> DVec2 {
+        (self.0[(d + 1) % 4] - self.0[d % 4]).normalize_or_zero()
+    }
+}
+
+/// The ring between `inner = B^{i-1}` and `outer = B^i`, split like a pinwheel into four
+/// sub-boxes (Section 3.2.1): `x in b_d <=> L(x,N_d) >= 0, L(x,n_d) <= 0, L(x,n_{d+1}) >= 0,
+/// L(x,N_{d-1}) >= 0`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ring {
+    pub inner: Quad,
+    pub outer: Quad,
+    pub tol: f64,
+}
+
+impl Ring {
+    /// The first sub-box holding `x`, boundary included (pass 1).
+    pub fn sub_box(&self, x: DVec2) -> Option<usize> {
+        let t = self.tol;
+        (0..4).find(|&d| {
+            self.outer.side(d, x) >= -t
+                && self.inner.side(d, x) <= t
+                && self.inner.side(d + 1, x) >= -t
+                && self.outer.side(d + 3, x) >= -t
+        })
+    }
+
+    /// The sub-box holding `x` strictly inside (pass 2).
+    pub fn sub_box_strict(&self, x: DVec2) -> Option<usize> {
+        let t = self.tol;
+        (0..4).find(|&d| {
+            self.outer.side(d, x) > t
+                && self.inner.side(d, x) < -t
+                && self.inner.side(d + 1, x) > t
+                && self.outer.side(d + 3, x) > t
+        })
+    }
+}
+
+/// Candidate corners of `B^i` (Eq. 2): `p_d^{i-1} + v_d`; where those do not make a convex quad
+/// around `B^{i-1}` (snapping can skew a box), `B^{i-1}` scaled about its centroid instead,
+/// by the mean anchor-vector length: always convex and around it.
+pub(crate) fn candidates(prev: &Quad, v: &[DVec2; 4], tol: f64) -> Quad {
+    let c = Quad([0, 1, 2, 3].map(|d| prev.0[d] + v[d]));
+    if c.surrounds(prev, tol) {
+        return c;
+    }
+    let m = prev.centroid();
+    let reach = v.iter().map(|x| x.length()).sum::<f64>() / 4.0;
+    let radius = prev.0.iter().map(|p| p.distance(m)).sum::<f64>() / 4.0;
+    let s = 1.0 + reach / radius.max(tol.max(f64::MIN_POSITIVE));
+    Quad(prev.0.map(|p| m + (p - m) * s))
+}
+
+/// Snaps each candidate corner to the nearest patch vertex within `radius[d]` that lies
+/// strictly outside `prev` and keeps the box convex and around `prev` (ML step 2); otherwise
+/// the corner stays virtual. Returns local vertex ids (or `None`) and the box. O(patch).
+pub(crate) fn snap_anchors(
+    prev: &Quad,
+    cand: &Quad,
+    radius: &[f64; 4],
+    chart: &Chart,
+    usable: impl Fn(usize) -> bool,
+    tol: f64,
+) -> ([Option<u32>; 4], Quad) {
+    let mut quad = *cand;
+    let mut chosen = [None; 4];
+    for d in 0..4 {
+        let target = cand.0[d];
+        let mut near: Vec<(f64, usize)> = (0..chart.uv.len())
+            .filter(|&u| usable(u))
+            .map(|u| (chart.uv[u].distance(target), u))
+            .filter(|&(dist, u)| dist <= radius[d] && !prev.contains(chart.uv[u], tol))
+            .collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for (_, u) in near {
+            let mut trial = quad;
+            trial.0[d] = chart.uv[u];
+            if trial.surrounds(prev, tol) {
+                quad = trial;
+                chosen[d] = Some(u as u32);
+                break;
+            }
+        }
+    }
+    (chosen, quad)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sq(lo: f64, hi: f64) -> Quad {
+        Quad([
+            DVec2::new(lo, lo),
+            DVec2::new(hi, lo),
+            DVec2::new(hi, hi),
+            DVec2::new(lo, hi),
+        ])
+    }
+
+    #[test]
+    fn pinwheel_sub_boxes_tile_the_ring_as_documented() {
+        // ALGORITHM.md: inner [0,1]^2, outer [-1,2]^2 gives b0 = [-1,1]x[-1,0],
+        // b1 = [1,2]x[-1,1], b2 = [0,2]x[1,2], b3 = [-1,0]x[0,2].
+        let ring = Ring {
+            inner: sq(0.0, 1.0),
+            outer: sq(-1.0, 2.0),
+            tol: 1e-12,
+        };
+        let at = |x: f64, y: f64| ring.sub_box_strict(DVec2::new(x, y));
+        assert_eq!(at(-0.5, -0.5), Some(0));
+        assert_eq!(at(0.5, -0.5), Some(0));
+        assert_eq!(at(1.5, -0.5), Some(1));
+        assert_eq!(at(1.5, 0.5), Some(1));
+        assert_eq!(at(1.5, 1.5), Some(2));
+        assert_eq!(at(0.5, 1.5), Some(2));
+        assert_eq!(at(-0.5, 1.5), Some(3));
+        assert_eq!(at(-0.5, 0.5), Some(3));
+        assert_eq!(at(0.5, 0.5), None, "inside the inner box");
+        assert_eq!(at(2.5, 0.5), None, "outside the outer box");
+        // Every point of a fine lattice in the ring is in exactly one strict sub-box or on a
+        // boundary line.
+        for i in 0..60 {
+            for j in 0..60 {
+                let p = DVec2::new(
+                    -1.0 + 3.0 * (i as f64 + 0.5) / 60.0,
+                    -1.0 + 3.0 * (j as f64 + 0.5) / 60.0,
+                );
+                let inner = ring.inner.strictly_contains(p, 0.0);
+                let hits = (0..4).filter(|&d| {
+                    ring.outer.side(d, p) > 0.0
+                        && ring.inner.side(d, p) < 0.0
+                        && ring.inner.side(d + 1, p) > 0.0
+                        && ring.outer.side(d + 3, p) > 0.0
+                });
+                assert_eq!(hits.count(), usize::from(!inner), "{p}");
+            }
+        }
+    }
+
+    #[test]
+    fn candidates_fall_back_to_a_scaled_box_when_skewed() {
+        let prev = sq(0.0, 1.0);
+        let v = [
+            DVec2::new(-1.0, -1.0),
+            DVec2::new(1.0, -1.0),
+            DVec2::new(1.0, 1.0),
+            DVec2::new(-1.0, 1.0),
+        ];
+        assert_eq!(candidates(&prev, &v, 1e-12), sq(-1.0, 2.0));
+        // A vector set that folds the box: corner 0 pushed across the diagonal.
+        let bad = [DVec2::new(3.0, 3.0), v[1], v[2], v[3]];
+        let c = candidates(&prev, &bad, 1e-12);
+        assert!(c.surrounds(&prev, 1e-12));
+    }
+}

@@ -52,7 +52,13 @@ pub struct TagOptions {
 
 impl Default for TagOptions {
     fn default() -> Self {
-        TagOptions { mode: Mode::Robust, chart: ChartKind::Exp, shape: Shape::Square, aspect: 1.0, angle: 0.0 }
+        TagOptions {
+            mode: Mode::Robust,
+            chart: ChartKind::Exp,
+            shape: Shape::Square,
+            aspect: 1.0,
+            angle: 0.0,
+        }
     }
 }
 
@@ -114,9 +120,15 @@ mod tests {
 
     #[test]
     fn rejects_non_positive_aspect() {
-        let o = TagOptions { aspect: 0.0, ..Default::default() };
+        let o = TagOptions {
+            aspect: 0.0,
+            ..Default::default()
+        };
         assert!(o.validate().unwrap_err().to_string().contains("aspect"));
-        let o = TagOptions { aspect: f64::NAN, ..Default::default() };
+        let o = TagOptions {
+            aspect: f64::NAN,
+            ..Default::default()
+        };
         assert!(o.validate().is_err());
     }
 }

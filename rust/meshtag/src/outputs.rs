@@ -18,6 +18,8 @@ pub struct Anchor {
 pub struct Tagging {
     /// The seed face the tag started from.
     pub seed_face: u32,
+    /// The number of levels asked for.
+    pub levels_requested: u32,
     /// Tagged faces, level 0 first, each level in its order.
     pub faces: Vec<u32>,
     /// Level `l` is `faces[level_offsets[l]..level_offsets[l + 1]]`; `levels_reached + 2` entries.

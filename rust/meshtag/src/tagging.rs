@@ -1,10 +1,648 @@
-//! MT — mesh tagging (Section 3.3). Placeholder while the algorithm lands.
-use crate::{MeshError, TagOptions, Tagging, Topology};
+//! MT — mesh tagging (Section 3.3): re-leveling with two passes, disk-preserving admission
+//! (robust mode), and counter-clockwise sorting. Drives MS, the chart and ML.
+
+use glam::{DVec2, DVec3};
+
+use crate::chart::Chart;
+use crate::leveling::{Patch, Quad, Ring, candidates, snap_anchors};
+use crate::seed::{SeedQuad, seed_quad};
+use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tagging, Topology};
+
+/// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
+const REL_TOL: f64 = 1e-9;
+/// Snap radius of an anchor, as a fraction of its anchor vector's length.
+const SNAP_FRACTION: f64 = 1.0 / 3.0;
+/// How many times an empty level's box is enlarged before growth is declared stopped.
+const EMPTY_LEVEL_RETRIES: u32 = 4;
 
 impl Topology {
-    /// Tags the faces around `face` up to `levels` levels. O(size of the region).
+    /// Tags the faces around `face`, `levels` levels out (MS, ML and MT, Section 3).
+    ///
+    /// Cost: O(size of the region) — the patch grows one initial ring at a time until it covers
+    /// the level box, and nothing outside it is read. Errors: seed face out of range, invalid
+    /// options.
     pub fn tag(&self, face: u32, levels: u32, options: &TagOptions) -> Result<Tagging, MeshError> {
-        let _ = (face, levels, options);
-        todo!("the tagging core is being written")
+        if face as usize >= self.num_faces() {
+            return Err(MeshError::SeedOutOfRange {
+                face: i64::from(face),
+                num_faces: self.num_faces() as u32,
+            });
+        }
+        options.validate()?;
+        Ok(Tagger::new(self, face, *options).run(levels))
+    }
+}
+
+/// A face admitted to a level, with what sorting needs.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    local: u32,
+    /// Sub-box `b_d`, or `None` for a face taken from inside `B^{i-1}`.
+    sub_box: Option<usize>,
+    dist: f64,
+}
+
+struct Tagger<'a> {
+    topo: &'a Topology,
+    opts: TagOptions,
+    seed: SeedQuad,
+    patch: Patch,
+    chart: Chart,
+    /// Level per local face, -1 while untagged.
+    level: Vec<i32>,
+    /// Per local vertex: on the patch's outer frontier or on a mesh border (cached).
+    outer_vertex: Vec<Option<bool>>,
+    vectors: [DVec2; 4],
+    tol: f64,
+    boxes: Vec<Quad>,
+    anchors: Vec<[Anchor; 4]>,
+    levels: Vec<Vec<u32>>,
+    hit_boundary: bool,
+    stats: TagStats,
+}
+
+impl<'a> Tagger<'a> {
+    fn new(topo: &'a Topology, face: u32, opts: TagOptions) -> Self {
+        let seed = seed_quad(topo, face);
+        let patch = Patch::new(topo, &seed.level0);
+        let chart = Chart::new(opts.chart, &seed, topo, &patch);
+        let n0 = patch.faces.len();
+        let mut t = Tagger {
+            topo,
+            opts,
+            seed,
+            patch,
+            chart,
+            level: vec![0; n0],
+            outer_vertex: Vec::new(),
+            vectors: [DVec2::ZERO; 4],
+            tol: 0.0,
+            boxes: Vec::new(),
+            anchors: Vec::new(),
+            levels: vec![(0..n0 as u32).collect()],
+            hit_boundary: false,
+            stats: TagStats::default(),
+        };
+        t.init_seed_box();
+        t
+    }
+
+    /// `B^0` and the anchor vectors (Eq. 1), for the chosen shape.
+    fn init_seed_box(&mut self) {
+        let q: [DVec2; 4] = [0, 1, 2, 3].map(|d| match self.seed.corner_vertices[d] {
+            Some(v) => {
+                self.chart.uv[self
+                    .patch
+                    .local_vertex(v)
+                    .expect("seed corners are in level 0") as usize]
+            }
+            None => self.chart.project(self.seed.corners[d]),
+        });
+        let seed_box = Quad(q);
+        let scale = q.iter().map(|p| p.length()).fold(0.0, f64::max);
+        let use_seed =
+            self.opts.shape == Shape::Seed && seed_box.is_strictly_convex(REL_TOL * scale);
+        let (b0, vertices) = if use_seed {
+            (seed_box, self.seed.corner_vertices)
+        } else {
+            (self.square_box(&q), [None; 4])
+        };
+        self.vectors = [0, 1, 2, 3].map(|d| b0.0[d] - b0.0[(d + 2) % 4]);
+        let reach = self.vectors.iter().map(|v| v.length()).fold(0.0, f64::max);
+        self.tol = REL_TOL * reach;
+        let anchors = [0, 1, 2, 3].map(|d| Anchor {
+            vertex: vertices[d],
+            chart: b0.0[d],
+            point: match vertices[d] {
+                Some(v) => self.topo.position(v),
+                None => self.chart.to_space(self.topo, &self.patch, b0.0[d]),
+            },
+        });
+        self.boxes.push(b0);
+        self.anchors.push(anchors);
+    }
+
+    /// The smallest `aspect` rectangle turned by `angle`, centred on the seed centre, holding
+    /// the seed quad; corners labelled to match `p0..p3` (ALGORITHM.md, MS step 3).
+    fn square_box(&self, q: &[DVec2; 4]) -> Quad {
+        let (s, c) = self.opts.angle.sin_cos();
+        let (u, w) = (DVec2::new(c, s), DVec2::new(-s, c));
+        let a = self.opts.aspect;
+        let mut k = q
+            .iter()
+            .map(|p| (p.dot(u).abs() / a).max(p.dot(w).abs()))
+            .fold(0.0, f64::max);
+        if !(k > 0.0) {
+            k = self.fallback_half_size();
+        }
+        let sq = [-a * u - w, a * u - w, a * u + w, -a * u + w].map(|p| p * k);
+        let cost = |r: usize| {
+            (0..4)
+                .map(|d| sq[(d + r) % 4].distance_squared(q[d]))
+                .sum::<f64>()
+        };
+        let r = (0..4)
+            .min_by(|&x, &y| cost(x).total_cmp(&cost(y)))
+            .expect("four rotations");
+        Quad([0, 1, 2, 3].map(|d| sq[(d + r) % 4]))
+    }
+
+    /// Half the mean edge length round the seed, for a seed of zero size.
+    fn fallback_half_size(&self) -> f64 {
+        let topo = self.topo;
+        let (mut sum, mut n) = (0.0, 0usize);
+        for &v in topo.face(self.seed.level0[0]) {
+            for &f in topo.vertex_faces(v) {
+                let vs = topo.face(f);
+                for j in 0..vs.len() {
+                    sum += topo
+                        .position(vs[j])
+                        .distance(topo.position(vs[(j + 1) % vs.len()]));
+                    n += 1;
+                }
+            }
+        }
+        let h = 0.5 * sum / n.max(1) as f64;
+        if h > 0.0 { h } else { 1.0 }
+    }
+
+    fn run(mut self, levels: u32) -> Tagging {
+        for i in 1..=levels {
+            let prev = *self.boxes.last().expect("B^0 exists");
+            let mut outer = candidates(&prev, &self.vectors, self.tol);
+            let mut found = None;
+            for _ in 0..=EMPTY_LEVEL_RETRIES {
+                let radius = self.vectors.map(|v| v.length() * SNAP_FRACTION);
+                let margin = radius.iter().copied().fold(0.0, f64::max);
+                self.grow_to_cover(&outer, margin);
+                let (chosen, quad) = snap_anchors(
+                    &prev,
+                    &outer,
+                    &radius,
+                    &self.chart,
+                    |u| self.usable_vertex(u),
+                    self.tol,
+                );
+                self.grow_to_cover(&quad, 0.0);
+                let ring = Ring {
+                    inner: prev,
+                    outer: quad,
+                    tol: self.tol,
+                };
+                let faces = self.tag_level(i, &ring);
+                if !faces.is_empty() {
+                    found = Some((chosen, quad, faces));
+                    break;
+                }
+                if self.patch.exhausted
+                    && self.patch.frontier.is_empty()
+                    && !self.has_untagged_neighbour()
+                {
+                    break;
+                }
+                // Nothing fell in this box (faces much larger than the seed): enlarge it.
+                outer = candidates(&quad, &self.vectors, self.tol);
+            }
+            let Some((chosen, quad, faces)) = found else {
+                self.hit_boundary = true;
+                break;
+            };
+            let anchors = [0, 1, 2, 3].map(|d| {
+                let vertex = chosen[d].map(|lv| self.patch.verts[lv as usize]);
+                Anchor {
+                    vertex,
+                    chart: quad.0[d],
+                    point: match vertex {
+                        Some(v) => self.topo.position(v),
+                        None => self.chart.to_space(self.topo, &self.patch, quad.0[d]),
+                    },
+                }
+            });
+            self.boxes.push(quad);
+            self.anchors.push(anchors);
+            self.levels.push(faces);
+        }
+        self.finish(levels)
+    }
+
+    /// Whether an untagged patch face shares a vertex with the region (growth still possible).
+    fn has_untagged_neighbour(&self) -> bool {
+        (0..self.patch.faces.len()).any(|lf| {
+            self.level[lf] < 0
+                && self.patch.face_corners(lf).iter().any(|&lv| {
+                    self.topo
+                        .vertex_faces(self.patch.verts[lv as usize])
+                        .iter()
+                        .any(|&g| self.in_region(g))
+                })
+        })
+    }
+
+    /// Grows the patch ring by ring until no frontier vertex lies in `quad` widened by
+    /// `margin`, or the component is used up (ML step 1).
+    fn grow_to_cover(&mut self, quad: &Quad, margin: f64) {
+        loop {
+            let uncovered = self.patch.frontier.iter().any(|&lv| {
+                self.usable_vertex(lv as usize) && quad.contains(self.chart.uv[lv as usize], margin)
+            });
+            if !uncovered || self.patch.exhausted {
+                return;
+            }
+            let first = self.patch.grow_ring(self.topo);
+            self.chart.extend(self.topo, &self.patch, first);
+            self.level.resize(self.patch.faces.len(), -1);
+            self.outer_vertex.clear();
+            self.stats.rings = self.patch.rings;
+        }
+    }
+
+    /// In the planar chart, a vertex whose normal points away from the seed's is never used.
+    fn usable_vertex(&self, lv: usize) -> bool {
+        self.opts.chart != ChartKind::Planar || {
+            let n = self.topo.vertex_normal(self.patch.verts[lv]);
+            n == DVec3::ZERO || n.dot(self.seed.normal) > 0.0
+        }
+    }
+
+    /// In the planar chart, a face whose normal points away from the seed's is never accepted.
+    fn usable_face(&self, lf: usize) -> bool {
+        self.opts.chart != ChartKind::Planar || {
+            let n = self.topo.face_area_normal(self.patch.faces[lf]);
+            n == DVec3::ZERO || n.dot(self.seed.normal) > 0.0
+        }
+    }
+
+    fn centroid(&self, lf: usize) -> DVec2 {
+        let cs = self.patch.face_corners(lf);
+        cs.iter()
+            .map(|&lv| self.chart.uv[lv as usize])
+            .sum::<DVec2>()
+            / cs.len() as f64
+    }
+
+    fn in_region(&self, g: u32) -> bool {
+        self.patch
+            .local_face(g)
+            .is_some_and(|lf| self.level[lf as usize] >= 0)
+    }
+
+    /// Re-leveling of level `i` (3.3.1) and sorting (3.3.2). Returns the level's local faces in
+    /// order.
+    fn tag_level(&mut self, i: u32, ring: &Ring) -> Vec<u32> {
+        let robust = self.opts.mode == Mode::Robust;
+        let mut cands = Vec::new();
+        for lf in 0..self.patch.faces.len() {
+            if self.level[lf] >= 0 || !self.usable_face(lf) || (!robust && self.patch.ring[lf] < i)
+            {
+                continue;
+            }
+            let c = self.centroid(lf);
+            let sub_box = if let Some(d) = ring.sub_box(c) {
+                Some(Some(d))
+            } else if robust && ring.inner.contains(c, self.tol) {
+                Some(None)
+            } else {
+                self.patch
+                    .face_corners(lf)
+                    .iter()
+                    .find_map(|&lv| ring.sub_box_strict(self.chart.uv[lv as usize]))
+                    .map(Some)
+            };
+            if let Some(sub_box) = sub_box {
+                cands.push(Candidate {
+                    local: lf as u32,
+                    sub_box,
+                    dist: c.length(),
+                });
+            }
+        }
+        let admitted = if robust { self.admit(i, cands) } else { cands };
+        for c in &admitted {
+            self.level[c.local as usize] = i as i32;
+        }
+        let mut admitted = admitted;
+        if robust {
+            admitted.extend(self.safety_net(i));
+        }
+        for c in &admitted {
+            if self.has_border_edge(c.local as usize) {
+                self.hit_boundary = true;
+            }
+        }
+        self.sort_level(&ring.inner, admitted)
+    }
+
+    /// Robust admission (MT step 1 b–c): nearest first, a face only if the region stays a disk;
+    /// sweep until a sweep admits none. The rest wait for the next level.
+    fn admit(&mut self, i: u32, mut cands: Vec<Candidate>) -> Vec<Candidate> {
+        cands.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.local.cmp(&b.local)));
+        let mut admitted = Vec::with_capacity(cands.len());
+        let mut waiting = vec![true; cands.len()];
+        loop {
+            let mut any = false;
+            for (k, c) in cands.iter().enumerate() {
+                if !waiting[k] {
+                    continue;
+                }
+                match self.keeps_disk(c.local as usize) {
+                    Admission::No => continue,
+                    Admission::Closes => {
+                        self.stats.swallowed_component = true;
+                        self.hit_boundary = true;
+                    }
+                    Admission::Yes => {}
+                }
+                self.level[c.local as usize] = i as i32;
+                waiting[k] = false;
+                admitted.push(*c);
+                any = true;
+            }
+            if !any {
+                break;
+            }
+        }
+        self.stats.deferred += waiting.iter().filter(|&&w| w).count() as u32;
+        admitted
+    }
+
+    /// Whether adding local face `lf` keeps the region a disk: the edges it shares with the
+    /// region form one run (at least one, not all), each shared edge has one region face, and
+    /// no other vertex of it touches the region. All edges shared means it closes a component.
+    fn keeps_disk(&self, lf: usize) -> Admission {
+        let topo = self.topo;
+        let f = self.patch.faces[lf];
+        let vs = topo.face(f);
+        let k = vs.len();
+        let mut shared = [false; 16];
+        let mut shared_vec;
+        let shared: &mut [bool] = if k <= 16 {
+            &mut shared[..k]
+        } else {
+            shared_vec = vec![false; k];
+            &mut shared_vec
+        };
+        for j in 0..k {
+            let mut n = 0;
+            for g in topo.edge_faces(vs[j], vs[(j + 1) % k]) {
+                if g != f && self.in_region(g) {
+                    n += 1;
+                }
+            }
+            if n > 1 {
+                return Admission::No; // would make a non-manifold edge inside the region
+            }
+            shared[j] = n == 1;
+        }
+        let count = shared.iter().filter(|&&s| s).count();
+        if count == 0 {
+            return Admission::No;
+        }
+        if count == k {
+            return Admission::Closes;
+        }
+        let runs = (0..k)
+            .filter(|&j| shared[j] && !shared[(j + k - 1) % k])
+            .count();
+        if runs != 1 {
+            return Admission::No;
+        }
+        // Vertices on the run: endpoints of shared edges.
+        for j in 0..k {
+            let on_run = shared[j] || shared[(j + k - 1) % k];
+            if !on_run && topo.vertex_faces(vs[j]).iter().any(|&g| self.in_region(g)) {
+                return Admission::No;
+            }
+        }
+        Admission::Yes
+    }
+
+    fn has_border_edge(&self, lf: usize) -> bool {
+        let vs = self.topo.face(self.patch.faces[lf]);
+        let k = vs.len();
+        (0..k).any(|j| self.topo.is_border_edge(vs[j], vs[(j + 1) % k]))
+    }
+
+    fn is_outer_vertex(&mut self, lv: u32) -> bool {
+        if self.outer_vertex.len() != self.patch.verts.len() {
+            self.outer_vertex = vec![None; self.patch.verts.len()];
+        }
+        if let Some(b) = self.outer_vertex[lv as usize] {
+            return b;
+        }
+        let v = self.patch.verts[lv as usize];
+        let b = self
+            .topo
+            .vertex_faces(v)
+            .iter()
+            .any(|&g| self.patch.local_face(g).is_none())
+            || self.topo.is_border_vertex(v);
+        self.outer_vertex[lv as usize] = Some(b);
+        b
+    }
+
+    /// Safety net (MT step 1 d): untagged patch components (by edges) that reach neither the
+    /// patch's outer frontier nor a mesh border are holes; fill them. With admission rule (b)
+    /// this never fires; `stats.safety_net_faces` counts it.
+    fn safety_net(&mut self, i: u32) -> Vec<Candidate> {
+        let n = self.patch.faces.len();
+        let mut comp = vec![u32::MAX; n];
+        let mut comps: Vec<(Vec<u32>, bool)> = Vec::new();
+        for start in 0..n {
+            if self.level[start] >= 0 || comp[start] != u32::MAX {
+                continue;
+            }
+            let id = comps.len() as u32;
+            let mut members = vec![start as u32];
+            comp[start] = id;
+            let mut head = 0;
+            let mut outer = false;
+            while head < members.len() {
+                let lf = members[head] as usize;
+                head += 1;
+                let corners: Vec<u32> = self.patch.face_corners(lf).to_vec();
+                for &lv in &corners {
+                    outer |= self.is_outer_vertex(lv);
+                }
+                let vs = self.topo.face(self.patch.faces[lf]);
+                let k = vs.len();
+                for j in 0..k {
+                    for g in self.topo.edge_faces(vs[j], vs[(j + 1) % k]) {
+                        if let Some(lg) = self.patch.local_face(g) {
+                            let lg = lg as usize;
+                            if self.level[lg] < 0 && comp[lg] == u32::MAX {
+                                comp[lg] = id;
+                                members.push(lg as u32);
+                            }
+                        }
+                    }
+                }
+            }
+            comps.push((members, outer));
+        }
+        if comps.is_empty() {
+            return Vec::new();
+        }
+        if !comps.iter().any(|c| c.1) {
+            let largest = (0..comps.len())
+                .max_by_key(|&c| (comps[c].0.len(), std::cmp::Reverse(c)))
+                .expect("non-empty");
+            comps[largest].1 = true;
+        }
+        let mut filled = Vec::new();
+        for (members, outer) in comps {
+            if outer {
+                continue;
+            }
+            for lf in members {
+                self.level[lf as usize] = i as i32;
+                let c = self.centroid(lf as usize);
+                filled.push(Candidate {
+                    local: lf,
+                    sub_box: None,
+                    dist: c.length(),
+                });
+            }
+        }
+        self.stats.safety_net_faces += filled.len() as u32;
+        filled
+    }
+
+    /// Sorting (3.3.2): faces of `b_d` by the projection of their centroid on `n_d`, `b_0`
+    /// to `b_3` in turn; faces from inside `B^{i-1}` join the sector of `n_d` their polar
+    /// angle falls in.
+    fn sort_level(&self, inner: &Quad, admitted: Vec<Candidate>) -> Vec<u32> {
+        let mut keyed: Vec<(usize, f64, u32)> = admitted
+            .iter()
+            .map(|c| {
+                let x = self.centroid(c.local as usize);
+                let d = c.sub_box.unwrap_or_else(|| sector(inner, x));
+                (d, x.dot(inner.direction(d)), c.local)
+            })
+            .collect();
+        keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
+        keyed.into_iter().map(|k| k.2).collect()
+    }
+
+    fn finish(self, requested: u32) -> Tagging {
+        let levels_reached = (self.levels.len() - 1) as u32;
+        let mut faces = Vec::new();
+        let mut level_offsets = vec![0u32];
+        for level in &self.levels {
+            faces.extend(level.iter().map(|&lf| self.patch.faces[lf as usize]));
+            level_offsets.push(faces.len() as u32);
+        }
+        // Vertices of the region with their lowest level.
+        let mut vert_level: Vec<(u32, u32, u32)> = Vec::new(); // (global, local, level)
+        for (l, level) in self.levels.iter().enumerate() {
+            for &lf in level {
+                for &lv in self.patch.face_corners(lf as usize) {
+                    vert_level.push((self.patch.verts[lv as usize], lv, l as u32));
+                }
+            }
+        }
+        vert_level.sort_unstable();
+        vert_level.dedup_by_key(|e| e.0);
+        let last = self.boxes.last().expect("B^0 exists");
+        let uv_of = |q: DVec2| {
+            let (s, t) = inverse_bilinear(last, q);
+            [s as f32, t as f32]
+        };
+        let mut stats = self.stats;
+        stats.patch_faces = self.patch.faces.len() as u32;
+        stats.patch_vertices = self.patch.verts.len() as u32;
+        Tagging {
+            seed_face: self.seed.level0[0],
+            levels_requested: requested,
+            faces,
+            level_offsets,
+            levels_reached,
+            hit_boundary: self.hit_boundary || levels_reached < requested,
+            anchors: self.anchors,
+            vertices: vert_level.iter().map(|e| e.0).collect(),
+            vertex_levels: vert_level.iter().map(|e| e.2).collect(),
+            vertex_chart: vert_level
+                .iter()
+                .map(|e| self.chart.uv[e.1 as usize])
+                .collect(),
+            vertex_uv: vert_level
+                .iter()
+                .map(|e| uv_of(self.chart.uv[e.1 as usize]))
+                .collect(),
+            seed_center: self.seed.center,
+            seed_normal: self.seed.normal,
+            stats,
+        }
+    }
+}
+
+enum Admission {
+    Yes,
+    No,
+    Closes,
+}
+
+/// The sector `d` (between the rays to corners `d` and `d + 1` of `inner`) that holds `x`.
+fn sector(inner: &Quad, x: DVec2) -> usize {
+    let cross = |a: DVec2, b: DVec2| a.x * b.y - a.y * b.x;
+    (0..4)
+        .find(|&d| cross(inner.0[d], x) >= 0.0 && cross(inner.0[(d + 1) % 4], x) < 0.0)
+        .unwrap_or(0)
+}
+
+/// `(s, t)` with `q = bilinear(quad, s, t)`, `p0 -> (0,0)`, `p1 -> (1,0)`, `p2 -> (1,1)`,
+/// `p3 -> (0,1)`; extrapolates outside the quad.
+fn inverse_bilinear(quad: &Quad, q: DVec2) -> (f64, f64) {
+    let [a, b, c, d] = quad.0;
+    let cross = |u: DVec2, v: DVec2| u.x * v.y - u.y * v.x;
+    let (e, f, g, h) = (b - a, d - a, a - b + c - d, q - a);
+    let k2 = cross(g, f);
+    let k1 = cross(e, f) + cross(h, g);
+    let k0 = cross(h, e);
+    let scale = cross(e, f).abs().max(f64::MIN_POSITIVE);
+    let t = if k2.abs() <= 1e-12 * scale {
+        if k1 != 0.0 { -k0 / k1 } else { 0.0 }
+    } else {
+        let disc = (k1 * k1 - 4.0 * k0 * k2).max(0.0).sqrt();
+        let (t1, t2) = ((-k1 - disc) / (2.0 * k2), (-k1 + disc) / (2.0 * k2));
+        if (t1 - 0.5).abs() <= (t2 - 0.5).abs() {
+            t1
+        } else {
+            t2
+        }
+    };
+    let den = e + g * t;
+    let s = if den.x.abs() >= den.y.abs() {
+        (h.x - f.x * t) / den.x
+    } else {
+        (h.y - f.y * t) / den.y
+    };
+    (if s.is_finite() { s } else { 0.0 }, t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_bilinear_maps_corners_and_centre() {
+        let q = Quad([
+            DVec2::new(0.0, 0.0),
+            DVec2::new(2.0, 0.2),
+            DVec2::new(2.5, 1.8),
+            DVec2::new(-0.3, 1.5),
+        ]);
+        for (p, st) in
+            q.0.iter()
+                .zip([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)])
+        {
+            let (s, t) = inverse_bilinear(&q, *p);
+            assert!(
+                (s - st.0).abs() < 1e-9 && (t - st.1).abs() < 1e-9,
+                "{p}: {s} {t}"
+            );
+        }
+        let mid = (q.0[0] + q.0[1] + q.0[2] + q.0[3]) / 4.0;
+        let (s, t) = inverse_bilinear(&q, mid);
+        assert!((s - 0.5).abs() < 1e-9 && (t - 0.5).abs() < 1e-9);
     }
 }

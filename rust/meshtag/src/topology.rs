@@ -43,13 +43,24 @@ impl Topology {
         validate_faces(positions.len(), &face_offsets, &face_vertices)?;
         let (vertex_face_offsets, vertex_faces) =
             build_vertex_faces(positions.len(), &face_offsets, &face_vertices);
-        Ok(Topology { positions, face_offsets, face_vertices, vertex_face_offsets, vertex_faces })
+        Ok(Topology {
+            positions,
+            face_offsets,
+            face_vertices,
+            vertex_face_offsets,
+            vertex_faces,
+        })
     }
 
     /// Same as [`Topology::new`] for a triangle mesh given as `(a, b, c)` rows.
-    pub fn from_triangles(positions: Vec<DVec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
-        let n = u32::try_from(triangles.len().saturating_mul(3))
-            .map_err(|_| MeshError::TooLarge { what: "face corners" })?;
+    pub fn from_triangles(
+        positions: Vec<DVec3>,
+        triangles: &[[u32; 3]],
+    ) -> Result<Self, MeshError> {
+        let n =
+            u32::try_from(triangles.len().saturating_mul(3)).map_err(|_| MeshError::TooLarge {
+                what: "face corners",
+            })?;
         let offsets: Vec<u32> = (0..=n).step_by(3).collect();
         let corners: Vec<u32> = triangles.iter().flatten().copied().collect();
         Topology::new(positions, offsets, corners)
@@ -105,7 +116,10 @@ impl Topology {
 
     /// The faces that have the edge `a - b`, in increasing order. O(degree of `a`).
     pub fn edge_faces(&self, a: u32, b: u32) -> impl Iterator<Item = u32> + '_ {
-        self.vertex_faces(a).iter().copied().filter(move |&f| self.face_has_edge(f, a, b))
+        self.vertex_faces(a)
+            .iter()
+            .copied()
+            .filter(move |&f| self.face_has_edge(f, a, b))
     }
 
     /// Whether `a - b` is an edge with exactly one face (a mesh border). O(degree of `a`).
@@ -118,7 +132,10 @@ impl Topology {
         self.vertex_faces(v).iter().any(|&f| {
             let vs = self.face(f);
             let k = vs.len();
-            let j = vs.iter().position(|&x| x == v).expect("CSR lists faces that hold v");
+            let j = vs
+                .iter()
+                .position(|&x| x == v)
+                .expect("CSR lists faces that hold v");
             self.is_border_edge(v, vs[(j + 1) % k]) || self.is_border_edge(v, vs[(j + k - 1) % k])
         })
     }
@@ -156,7 +173,11 @@ impl Topology {
     /// Area-weighted unit normal at vertex `v` (zero if every face around it is degenerate).
     /// O(degree · face size).
     pub fn vertex_normal(&self, v: u32) -> DVec3 {
-        self.vertex_faces(v).iter().map(|&f| self.face_area_normal(f)).sum::<DVec3>().normalize_or_zero()
+        self.vertex_faces(v)
+            .iter()
+            .map(|&f| self.face_area_normal(f))
+            .sum::<DVec3>()
+            .normalize_or_zero()
     }
 }
 
@@ -189,8 +210,14 @@ fn validate_positions(positions: &[DVec3]) -> Result<(), MeshError> {
 fn validate_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> Result<(), MeshError> {
     let bad = |reason: String| Err(MeshError::InvalidOffsets { reason });
     if offsets.len() < 2 {
-        return if corners.is_empty() { Err(MeshError::Empty { what: "faces" }) } else {
-            bad(format!("{} offsets for {} corners; need one more offset than faces", offsets.len(), corners.len()))
+        return if corners.is_empty() {
+            Err(MeshError::Empty { what: "faces" })
+        } else {
+            bad(format!(
+                "{} offsets for {} corners; need one more offset than faces",
+                offsets.len(),
+                corners.len()
+            ))
         };
     }
     if offsets[0] != 0 {
@@ -212,8 +239,7 @@ fn validate_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> Resu
             return true;
         }
         let vs = &corners[s as usize..e as usize];
-        vs.iter().any(|&v| v >= nv)
-            || vs.iter().enumerate().any(|(j, v)| vs[j + 1..].contains(v))
+        vs.iter().any(|&v| v >= nv) || vs.iter().enumerate().any(|(j, v)| vs[j + 1..].contains(v))
     });
     let Some(f) = first_bad else { return Ok(()) };
     let (s, e) = (offsets[f], offsets[f + 1]);
@@ -222,25 +248,46 @@ fn validate_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> Resu
         return bad(format!("offsets decrease at face {f}: {s} then {e}"));
     }
     if e as usize > corners.len() {
-        return bad(format!("offset {e} of face {f} is past the {} corners", corners.len()));
+        return bad(format!(
+            "offset {e} of face {f} is past the {} corners",
+            corners.len()
+        ));
     }
     if e - s < 3 {
-        return Err(MeshError::FaceTooSmall { face, corners: e - s });
+        return Err(MeshError::FaceTooSmall {
+            face,
+            corners: e - s,
+        });
     }
     let vs = &corners[s as usize..e as usize];
     if let Some(&v) = vs.iter().find(|&&v| v >= nv) {
-        return Err(MeshError::IndexOutOfRange { face, vertex: v as u64, num_vertices: nv });
+        return Err(MeshError::IndexOutOfRange {
+            face,
+            vertex: v as u64,
+            num_vertices: nv,
+        });
     }
-    let j = (0..vs.len()).find(|&j| vs[j + 1..].contains(&vs[j])).expect("found above");
-    Err(MeshError::RepeatedVertex { face, vertex: vs[j] })
+    let j = (0..vs.len())
+        .find(|&j| vs[j + 1..].contains(&vs[j]))
+        .expect("found above");
+    Err(MeshError::RepeatedVertex {
+        face,
+        vertex: vs[j],
+    })
 }
 
 /// Counting sort of (vertex, face) pairs by vertex, in parallel chunks of faces. The result is
 /// the same as the serial one: within a vertex, faces come in increasing order.
-fn build_vertex_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> (Vec<u32>, Vec<u32>) {
+fn build_vertex_faces(
+    num_vertices: usize,
+    offsets: &[u32],
+    corners: &[u32],
+) -> (Vec<u32>, Vec<u32>) {
     let num_faces = offsets.len() - 1;
-    let chunks: Vec<(usize, usize)> =
-        (0..num_faces).step_by(CHUNK).map(|s| (s, (s + CHUNK).min(num_faces))).collect();
+    let chunks: Vec<(usize, usize)> = (0..num_faces)
+        .step_by(CHUNK)
+        .map(|s| (s, (s + CHUNK).min(num_faces)))
+        .collect();
     let corners_of = |(s, e): (usize, usize)| &corners[offsets[s] as usize..offsets[e] as usize];
     // Count per chunk, then turn counts into each chunk's write cursor per vertex.
     let mut counts: Vec<Vec<u32>> = chunks
@@ -268,18 +315,21 @@ fn build_vertex_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> 
     // Each chunk writes to disjoint slots (its own cursor ranges); share the buffer through
     // atomics-free raw slots by splitting work per chunk sequentially within the chunk.
     let slots = SharedSlots(vertex_faces.as_mut_ptr());
-    chunks.par_iter().zip(counts.par_iter_mut()).for_each(|(&(s, e), cursor)| {
-        let slots = &slots;
-        for f in s..e {
-            for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
-                let at = &mut cursor[v as usize];
-                // SAFETY: cursor ranges of different chunks are disjoint by construction of
-                // the prefix sums above, and each slot is written once.
-                unsafe { slots.write(*at as usize, f as u32) };
-                *at += 1;
+    chunks
+        .par_iter()
+        .zip(counts.par_iter_mut())
+        .for_each(|(&(s, e), cursor)| {
+            let slots = &slots;
+            for f in s..e {
+                for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
+                    let at = &mut cursor[v as usize];
+                    // SAFETY: cursor ranges of different chunks are disjoint by construction of
+                    // the prefix sums above, and each slot is written once.
+                    unsafe { slots.write(*at as usize, f as u32) };
+                    *at += 1;
+                }
             }
-        }
-    });
+        });
     (vertex_offsets, vertex_faces)
 }
 
@@ -351,21 +401,52 @@ mod tests {
     fn rejects_bad_input_with_a_message_naming_it() {
         let p = || vec![DVec3::ZERO, DVec3::X, DVec3::Y];
         let e = Topology::new(p(), vec![0, 3], vec![0, 1, 5]).unwrap_err();
-        assert!(matches!(e, MeshError::IndexOutOfRange { face: 0, vertex: 5, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshError::IndexOutOfRange {
+                    face: 0,
+                    vertex: 5,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = Topology::new(p(), vec![0, 2], vec![0, 1]).unwrap_err();
-        assert!(matches!(e, MeshError::FaceTooSmall { face: 0, corners: 2 }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshError::FaceTooSmall {
+                    face: 0,
+                    corners: 2
+                }
+            ),
+            "{e}"
+        );
         let e = Topology::new(p(), vec![1, 3], vec![0, 1, 2]).unwrap_err();
         assert!(e.to_string().contains("first offset"), "{e}");
         let e = Topology::new(p(), vec![0, 3, 2], vec![0, 1, 2]).unwrap_err();
-        assert!(e.to_string().contains("last offset") || e.to_string().contains("decrease"), "{e}");
+        assert!(
+            e.to_string().contains("last offset") || e.to_string().contains("decrease"),
+            "{e}"
+        );
         let e = Topology::new(p(), vec![0, 3], vec![0, 1, 1]).unwrap_err();
-        assert!(matches!(e, MeshError::RepeatedVertex { face: 0, vertex: 1 }), "{e}");
+        assert!(
+            matches!(e, MeshError::RepeatedVertex { face: 0, vertex: 1 }),
+            "{e}"
+        );
         let mut q = p();
         q[1].y = f64::NAN;
         let e = Topology::new(q, vec![0, 3], vec![0, 1, 2]).unwrap_err();
         assert_eq!(e, MeshError::NonFinite { vertex: 1 });
-        assert_eq!(Topology::new(vec![], vec![0], vec![]).unwrap_err(), MeshError::Empty { what: "vertices" });
-        assert_eq!(Topology::new(p(), vec![0], vec![]).unwrap_err(), MeshError::Empty { what: "faces" });
+        assert_eq!(
+            Topology::new(vec![], vec![0], vec![]).unwrap_err(),
+            MeshError::Empty { what: "vertices" }
+        );
+        assert_eq!(
+            Topology::new(p(), vec![0], vec![]).unwrap_err(),
+            MeshError::Empty { what: "faces" }
+        );
     }
 
     #[test]
