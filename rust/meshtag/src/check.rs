@@ -143,31 +143,40 @@ pub fn region_shape(topo: &Topology, faces: &[u32]) -> RegionShape {
     }
 }
 
-/// The winding of a level walked in order: `(turns, largest backward step)`, angles of the
-/// chart centroids round the seed centre; the walk is closed from the last face to the first.
-pub fn level_winding(centroids: &[DVec2]) -> (f64, f64) {
+/// How a level walks round the seed, from the polar angles of its chart centroids.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Winding {
+    /// Turns of the closed walk (last face back to the first): 1 for a level that goes round.
+    pub turns: f64,
+    /// Net angle of the open walk, first face to last (radians).
+    pub advance: f64,
+    /// Largest step back below the highest angle reached so far (radians).
+    pub backward: f64,
+}
+
+/// The [`Winding`] of a level walked in order.
+pub fn level_winding(centroids: &[DVec2]) -> Winding {
     let wrap = |a: f64| {
-        let mut a = a % TAU;
-        if a > PI {
-            a -= TAU;
-        } else if a <= -PI {
-            a += TAU;
-        }
-        a
+        let a = a.rem_euclid(TAU);
+        if a > PI { a - TAU } else { a }
     };
     let angles: Vec<f64> = centroids.iter().map(|c| c.y.atan2(c.x)).collect();
-    let (mut total, mut unwrapped, mut high, mut back) = (0.0, 0.0, 0.0f64, 0.0f64);
+    let (mut advance, mut high, mut backward) = (0.0, 0.0f64, 0.0f64);
     for k in 1..angles.len() {
-        let step = wrap(angles[k] - angles[k - 1]);
-        total += step;
-        unwrapped += step;
-        high = high.max(unwrapped);
-        back = back.max(high - unwrapped);
+        advance += wrap(angles[k] - angles[k - 1]);
+        high = high.max(advance);
+        backward = backward.max(high - advance);
     }
-    if angles.len() > 1 {
-        total += wrap(angles[0] - angles[angles.len() - 1]);
+    let closing = if angles.len() > 1 {
+        wrap(angles[0] - angles[angles.len() - 1])
+    } else {
+        0.0
+    };
+    Winding {
+        turns: (advance + closing) / TAU,
+        advance,
+        backward,
     }
-    (total / TAU, back)
 }
 
 impl Tagging {
@@ -232,19 +241,29 @@ impl Tagging {
                 .iter()
                 .map(|&f| self.chart_centroid(topo, f))
                 .collect();
-            let (turns, back) = level_winding(&centroids);
-            if back > MAX_BACKWARD_STEP {
+            let w = level_winding(&centroids);
+            if w.backward > MAX_BACKWARD_STEP {
                 return err(
                     l,
-                    format!("order steps back by {:.1} degrees", back.to_degrees()),
+                    format!("order steps back by {:.1} degrees", w.backward.to_degrees()),
                 );
             }
-            let turns_rounded = turns.round();
-            if (turns - turns_rounded).abs() > 1e-6 || !(0.0..=1.0).contains(&turns_rounded) {
-                return err(l, format!("level winds {turns:.3} times round the seed"));
+            let turns = w.turns.round();
+            if (w.turns - turns).abs() > 1e-6 || !(0.0..=1.0).contains(&turns) {
+                return err(
+                    l,
+                    format!("level winds {:.3} times round the seed", w.turns),
+                );
             }
-            if turns_rounded != 1.0 && !self.hit_boundary {
-                return err(l, "level does not go once round the seed".into());
+            // A level that does not close round the seed must still advance counter-clockwise.
+            if turns == 0.0 && w.advance < -MAX_BACKWARD_STEP {
+                return err(
+                    l,
+                    format!(
+                        "level runs clockwise by {:.1} degrees",
+                        -w.advance.to_degrees()
+                    ),
+                );
             }
         }
         // Per-vertex outputs agree with the faces.

@@ -12,6 +12,8 @@ use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tag
 const REL_TOL: f64 = 1e-9;
 /// Snap radius of an anchor, as a fraction of its anchor vector's length.
 const SNAP_FRACTION: f64 = 1.0 / 3.0;
+/// An angular gap wider than this (a quarter turn) means a level does not go round.
+const MIN_GAP: f64 = std::f64::consts::FRAC_PI_2;
 /// How many times an empty level's box is enlarged before growth is declared stopped.
 const EMPTY_LEVEL_RETRIES: u32 = 4;
 
@@ -37,7 +39,8 @@ impl Topology {
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     local: u32,
-    /// Sub-box `b_d`, or `None` for a face taken from inside `B^{i-1}`.
+    /// Sub-box `b_d` holding the centroid (pass 1), or `None` for a face placed by its polar
+    /// angle (taken from inside `B^{i-1}`, or by a corner in pass 2).
     sub_box: Option<usize>,
     dist: f64,
 }
@@ -132,7 +135,7 @@ impl<'a> Tagger<'a> {
             .iter()
             .map(|p| (p.dot(u).abs() / a).max(p.dot(w).abs()))
             .fold(0.0, f64::max);
-        if !(k > 0.0) {
+        if k.is_nan() || k <= 0.0 {
             k = self.fallback_half_size();
         }
         let sq = [-a * u - w, a * u - w, a * u + w, -a * u + w].map(|p| p * k);
@@ -302,11 +305,22 @@ impl<'a> Tagger<'a> {
             } else if robust && ring.inner.contains(c, self.tol) {
                 Some(None)
             } else {
-                self.patch
+                // "First hit" in order of distance from the centroid: the sub-box nearest the
+                // face, so that sorting places a large face where it lies.
+                let mut corners: Vec<DVec2> = self
+                    .patch
                     .face_corners(lf)
                     .iter()
-                    .find_map(|&lv| ring.sub_box_strict(self.chart.uv[lv as usize]))
-                    .map(Some)
+                    .map(|&lv| self.chart.uv[lv as usize])
+                    .collect();
+                corners.sort_by(|a, b| a.distance_squared(c).total_cmp(&b.distance_squared(c)));
+                // Membership comes from the corner; sorting places the face by its centroid's
+                // polar angle, as for faces from inside B^{i-1}: a sliver reaching into `b_d`
+                // with one corner may lie a quarter turn away from it.
+                corners
+                    .into_iter()
+                    .find_map(|x| ring.sub_box_strict(x))
+                    .map(|_| None)
             };
             if let Some(sub_box) = sub_box {
                 cands.push(Candidate {
@@ -520,7 +534,27 @@ impl<'a> Tagger<'a> {
             })
             .collect();
         keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
-        keyed.into_iter().map(|k| k.2).collect()
+        let mut order: Vec<u32> = keyed.into_iter().map(|k| k.2).collect();
+        // A level that does not go all the way round (a border, or faces that earlier levels'
+        // pass 2 already took) starts after its gap, so that it still walks counter-clockwise.
+        let angles: Vec<f64> = order
+            .iter()
+            .map(|&lf| self.centroid(lf as usize))
+            .map(|c| c.y.atan2(c.x))
+            .collect();
+        if let Some(end) = widest_gap_end(&angles, MIN_GAP) {
+            let rel: Vec<f64> = angles
+                .iter()
+                .map(|a| (a - end).rem_euclid(std::f64::consts::TAU))
+                .collect();
+            let n = rel.len();
+            let drop = |k: usize| rel[k] - rel[(k + 1) % n];
+            let k = (0..n)
+                .max_by(|&a, &b| drop(a).total_cmp(&drop(b)).then(b.cmp(&a)))
+                .expect("n > 1");
+            order.rotate_left((k + 1) % n);
+        }
+        order
     }
 
     fn finish(self, requested: u32) -> Tagging {
@@ -579,6 +613,19 @@ enum Admission {
     Yes,
     No,
     Closes,
+}
+
+/// Where the widest empty angular sector between the angles ends, if it is wider than `min`.
+fn widest_gap_end(angles: &[f64], min: f64) -> Option<f64> {
+    if angles.len() < 2 {
+        return None;
+    }
+    let mut sorted = angles.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len();
+    let gap = |k: usize| (sorted[(k + 1) % n] - sorted[k]).rem_euclid(std::f64::consts::TAU);
+    let k = (0..n).max_by(|&a, &b| gap(a).total_cmp(&gap(b)))?;
+    (gap(k) > min).then(|| sorted[(k + 1) % n])
 }
 
 /// The sector `d` (between the rays to corners `d` and `d + 1` of `inner`) that holds `x`.

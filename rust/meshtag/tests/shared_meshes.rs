@@ -1,0 +1,92 @@
+//! The shared real meshes: at least 200 random seeds each, levels up to 8. Robust mode must
+//! never break an invariant; faithful mode's failure rate is printed beside it.
+
+mod common;
+
+use common::{Rng, load_obj};
+use meshtag::{ChartKind, Mode, Shape, TagOptions};
+
+const SEEDS: usize = 200;
+const LEVELS: u32 = 8;
+
+fn run(name: &str) {
+    let mesh = load_obj(name);
+    let topo = mesh.topology();
+    let mut rng = Rng(0x5eed ^ name.len() as u64);
+    let mut faithful_fail = 0;
+    let mut robust_fail = Vec::new();
+    let mut safety = 0;
+    for trial in 0..SEEDS {
+        let face = rng.below(topo.num_faces()) as u32;
+        let levels = 1 + rng.below(LEVELS as usize) as u32;
+        let chart = if trial % 2 == 0 {
+            ChartKind::Exp
+        } else {
+            ChartKind::Planar
+        };
+        let shape = if trial % 4 < 2 {
+            Shape::Square
+        } else {
+            Shape::Seed
+        };
+        let robust = TagOptions {
+            chart,
+            shape,
+            ..Default::default()
+        };
+        let tag = topo.tag(face, levels, &robust).unwrap();
+        if let Err(e) = tag.check(&topo) {
+            robust_fail.push(format!(
+                "face {face} levels {levels} {chart:?} {shape:?}: {e}"
+            ));
+        }
+        safety += tag.stats.safety_net_faces;
+        let faithful = TagOptions {
+            mode: Mode::Faithful,
+            ..robust
+        };
+        if topo
+            .tag(face, levels, &faithful)
+            .unwrap()
+            .check(&topo)
+            .is_err()
+        {
+            faithful_fail += 1;
+        }
+    }
+    println!(
+        "{name}: {} faces, {SEEDS} seeds, levels 1..={LEVELS}: robust failures {}/{SEEDS}, \
+         faithful failures {faithful_fail}/{SEEDS} ({:.0}%), safety-net faces {safety}",
+        topo.num_faces(),
+        robust_fail.len(),
+        100.0 * faithful_fail as f64 / SEEDS as f64
+    );
+    assert!(
+        robust_fail.is_empty(),
+        "{name}: {} robust failures:\n{}",
+        robust_fail.len(),
+        robust_fail.join("\n")
+    );
+    assert_eq!(safety, 0, "{name}: the safety net fired");
+}
+
+#[test]
+fn nefertiti() {
+    run("nefertiti.obj");
+}
+#[test]
+fn homer() {
+    run("homer.obj");
+}
+#[test]
+fn cheburashka() {
+    run("cheburashka.obj");
+}
+#[test]
+fn spot() {
+    run("spot.obj");
+}
+#[test]
+fn suzanne() {
+    run("suzanne.obj");
+}
