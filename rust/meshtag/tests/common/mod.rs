@@ -169,3 +169,135 @@ pub fn load_obj(name: &str) -> Mesh {
     }
     m
 }
+
+/// A jittered `n x n` grid with random diagonals, optionally lifted by a height field.
+pub fn jittered_grid(
+    n: usize,
+    jitter: f64,
+    rng: &mut Rng,
+    height: impl Fn(f64, f64) -> f64,
+) -> Mesh {
+    let mut offsets = Vec::new();
+    for _ in 0..(n + 1) * (n + 1) {
+        offsets.push((rng.f64() - 0.5, rng.f64() - 0.5));
+    }
+    let diags: Vec<bool> = (0..n * n).map(|_| rng.f64() < 0.5).collect();
+    grid_with(
+        n,
+        |i, j| diags[j * n + i],
+        |i, j| {
+            let interior = i > 0 && j > 0 && i < n && j < n;
+            let (dx, dy) = if interior {
+                offsets[j * (n + 1) + i]
+            } else {
+                (0.0, 0.0)
+            };
+            let (x, y) = (i as f64 + jitter * dx, j as f64 + jitter * dy);
+            DVec3::new(x, y, height(x, y))
+        },
+    )
+}
+
+/// Delaunay triangulation of `count` random points in a `size x size` square.
+pub fn delaunay(count: usize, size: f64, rng: &mut Rng) -> Mesh {
+    use spade::{DelaunayTriangulation, Point2, Triangulation};
+    let mut t = DelaunayTriangulation::<Point2<f64>>::new();
+    for _ in 0..count {
+        t.insert(Point2::new(rng.f64() * size, rng.f64() * size))
+            .expect("finite point");
+    }
+    let mut m = Mesh::new();
+    for v in t.vertices() {
+        let p = v.position();
+        m.positions.push(DVec3::new(p.x, p.y, 0.0));
+    }
+    for f in t.inner_faces() {
+        let vs = f.vertices().map(|v| v.fix().index() as u32);
+        m.push_face(&vs);
+    }
+    m
+}
+
+/// A quad grid where some pairs of neighbouring quads are merged into hexagons and some
+/// quads are split into triangles: triangles, quads and n-gons mixed.
+pub fn mixed_polygons(n: usize, rng: &mut Rng) -> Mesh {
+    let grid = quad_grid(n, |i, j| DVec3::new(i as f64, j as f64, 0.0));
+    let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+    let mut m = Mesh {
+        positions: grid.positions.clone(),
+        ..Mesh::new()
+    };
+    let mut j = 0;
+    while j < n {
+        let mut i = 0;
+        while i < n {
+            let r = rng.f64();
+            if r < 0.25 && i + 1 < n {
+                // Hexagon over cells (i, j) and (i + 1, j).
+                m.push_face(&[
+                    id(i, j),
+                    id(i + 1, j),
+                    id(i + 2, j),
+                    id(i + 2, j + 1),
+                    id(i + 1, j + 1),
+                    id(i, j + 1),
+                ]);
+                i += 2;
+                continue;
+            }
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+            if r < 0.5 {
+                m.push_face(&[a, b, c]);
+                m.push_face(&[a, c, d]);
+            } else {
+                m.push_face(&[a, b, c, d]);
+            }
+            i += 1;
+        }
+        j += 1;
+    }
+    m
+}
+
+/// Removes the faces `drop` says to (holes and ragged borders).
+pub fn without_faces(m: &Mesh, mut drop: impl FnMut(usize) -> bool) -> Mesh {
+    let mut out = Mesh {
+        positions: m.positions.clone(),
+        ..Mesh::new()
+    };
+    for f in 0..m.num_faces() {
+        if !drop(f) {
+            out.push_face(m.face(f));
+        }
+    }
+    out
+}
+
+/// A UV sphere: a closed surface (quads with triangle fans at the poles).
+pub fn uv_sphere(rings: usize, segments: usize, radius: f64) -> Mesh {
+    let mut m = Mesh::new();
+    m.positions.push(DVec3::new(0.0, 0.0, -radius));
+    for r in 1..rings {
+        let phi = std::f64::consts::PI * r as f64 / rings as f64;
+        for s in 0..segments {
+            let th = std::f64::consts::TAU * s as f64 / segments as f64;
+            m.positions
+                .push(radius * DVec3::new(phi.sin() * th.cos(), phi.sin() * th.sin(), -phi.cos()));
+        }
+    }
+    m.positions.push(DVec3::new(0.0, 0.0, radius));
+    let top = (m.positions.len() - 1) as u32;
+    let at = |r: usize, s: usize| (1 + (r - 1) * segments + s % segments) as u32;
+    for s in 0..segments {
+        m.push_face(&[0, at(1, s + 1), at(1, s)]);
+    }
+    for r in 1..rings - 1 {
+        for s in 0..segments {
+            m.push_face(&[at(r, s), at(r, s + 1), at(r + 1, s + 1), at(r + 1, s)]);
+        }
+    }
+    for s in 0..segments {
+        m.push_face(&[at(rings - 1, s), at(rings - 1, s + 1), top]);
+    }
+    m
+}
