@@ -1,1 +1,109 @@
-fn main() {}
+//! Benchmarks of the core (not part of the test suite): `cargo bench -p meshtag`.
+//!
+//! - topology of a 1M-triangle mesh (jittered 708 x 708 grid, face order shuffled), beside a
+//!   plain serial counting sort of the same vertex -> face CSR;
+//! - a tag of 8, 16 and 32 levels on a 100k-face and a 1M-face irregular mesh, default options,
+//!   seeds near the middle: the cost must follow the region, not the mesh.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::sync::LazyLock;
+
+use common::{Mesh, Rng, jittered_grid};
+use divan::Bencher;
+use meshtag::{TagOptions, Topology};
+
+fn main() {
+    divan::main();
+}
+
+/// A jittered grid of `cells^2 * 2` triangles with its faces shuffled (mesh order is not
+/// spatial order in real files).
+fn mesh(cells: usize) -> Mesh {
+    let mut rng = Rng(42);
+    let grid = jittered_grid(cells, 0.6, &mut rng, |x, y| 0.05 * (x * 0.01).sin() * y);
+    let mut order: Vec<usize> = (0..grid.num_faces()).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    let mut out = Mesh { positions: grid.positions.clone(), ..Mesh::new() };
+    for f in order {
+        out.push_face(grid.face(f));
+    }
+    out
+}
+
+static M1: LazyLock<Mesh> = LazyLock::new(|| mesh(708));
+static T100K: LazyLock<(Topology, Vec<u32>)> = LazyLock::new(|| with_seeds(mesh(224)));
+static T1M: LazyLock<(Topology, Vec<u32>)> = LazyLock::new(|| with_seeds(M1.clone()));
+
+/// The topology and 64 seed faces within the middle tenth of the mesh.
+fn with_seeds(m: Mesh) -> (Topology, Vec<u32>) {
+    let topo = m.topology();
+    let (lo, hi) = bounds(&m);
+    let mid = (lo + hi) / 2.0;
+    let span = (hi - lo).length() / 20.0;
+    let seeds = (0..topo.num_faces() as u32)
+        .filter(|&f| (topo.face_centroid(f) - mid).length() < span)
+        .take(64)
+        .collect();
+    (topo, seeds)
+}
+
+fn bounds(m: &Mesh) -> (glam::DVec3, glam::DVec3) {
+    m.positions.iter().fold((glam::DVec3::splat(f64::MAX), glam::DVec3::splat(f64::MIN)), |(a, b), p| {
+        (a.min(*p), b.max(*p))
+    })
+}
+
+#[divan::bench(sample_count = 15)]
+fn topology_1m_triangles(b: Bencher) {
+    let m = &*M1;
+    b.with_inputs(|| (m.positions.clone(), m.offsets.clone(), m.corners.clone()))
+        .bench_values(|(p, o, c)| Topology::new(p, o, c).unwrap());
+}
+
+/// Baseline: the same vertex -> face CSR by a serial counting sort, no validation.
+#[divan::bench(sample_count = 15)]
+fn csr_serial_counting_sort_1m(b: Bencher) {
+    let m = &*M1;
+    b.bench(|| {
+        let nv = m.positions.len();
+        let mut offsets = vec![0u32; nv + 1];
+        for &v in &m.corners {
+            offsets[v as usize + 1] += 1;
+        }
+        for v in 0..nv {
+            offsets[v + 1] += offsets[v];
+        }
+        let mut cursor = offsets.clone();
+        let mut faces = vec![0u32; m.corners.len()];
+        for f in 0..m.num_faces() {
+            for &v in m.face(f) {
+                faces[cursor[v as usize] as usize] = f as u32;
+                cursor[v as usize] += 1;
+            }
+        }
+        (offsets, faces)
+    });
+}
+
+fn bench_tag(b: Bencher, t: &(Topology, Vec<u32>), levels: u32) {
+    let (topo, seeds) = t;
+    let mut k = 0;
+    b.bench_local(|| {
+        k = (k + 1) % seeds.len();
+        topo.tag(seeds[k], levels, &TagOptions::default()).unwrap()
+    });
+}
+
+#[divan::bench(args = [8, 16, 32], sample_count = 64, sample_size = 1)]
+fn tag_100k_faces(b: Bencher, levels: u32) {
+    bench_tag(b, &T100K, levels);
+}
+
+#[divan::bench(args = [8, 16, 32], sample_count = 64, sample_size = 1)]
+fn tag_1m_faces(b: Bencher, levels: u32) {
+    bench_tag(b, &T1M, levels);
+}

@@ -40,10 +40,7 @@ impl PartialOrd for Entry {
 impl Ord for Entry {
     // Min-heap on distance; ties broken by vertex then parent, for determinism.
     fn cmp(&self, o: &Self) -> Ordering {
-        o.dist
-            .total_cmp(&self.dist)
-            .then(o.vertex.cmp(&self.vertex))
-            .then(o.parent.cmp(&self.parent))
+        o.dist.total_cmp(&self.dist).then(o.vertex.cmp(&self.vertex)).then(o.parent.cmp(&self.parent))
     }
 }
 
@@ -56,6 +53,8 @@ pub(crate) struct Chart {
     /// Chart position per local vertex.
     pub uv: Vec<DVec2>,
     frames: Vec<Frame>,
+    /// Area-weighted vertex normal per local vertex (zero if degenerate).
+    normals: Vec<DVec3>,
     dist: Vec<f64>,
     settled: Vec<bool>,
     heap: BinaryHeap<Entry>,
@@ -73,6 +72,7 @@ impl Chart {
             seed_frame,
             uv: Vec::new(),
             frames: Vec::new(),
+            normals: Vec::new(),
             dist: Vec::new(),
             settled: Vec::new(),
             heap: BinaryHeap::new(),
@@ -83,10 +83,18 @@ impl Chart {
             let p = topo.position(v);
             chart.uv[local] = chart.project(p);
             chart.dist[local] = p.distance(seed.center);
-            chart.frames[local] = transport(seed_frame, vertex_normal_or(topo, v, seed.normal));
+            chart.normals[local] = topo.vertex_normal(v);
+            chart.frames[local] = transport(seed_frame, or(chart.normals[local], seed.normal));
             chart.settled[local] = true;
         }
         chart
+    }
+
+    /// Area-weighted unit normal of local vertex `lv` (zero if every face round it is
+    /// degenerate).
+    #[inline]
+    pub fn normal(&self, lv: usize) -> DVec3 {
+        self.normals[lv]
     }
 
     /// Orthogonal projection onto the seed plane, in the seed frame.
@@ -98,6 +106,7 @@ impl Chart {
     fn resize(&mut self, n: usize) {
         self.uv.resize(n, DVec2::ZERO);
         self.frames.resize(n, self.seed_frame);
+        self.normals.resize(n, DVec3::ZERO);
         self.dist.resize(n, f64::INFINITY);
         self.settled.resize(n, false);
     }
@@ -109,6 +118,7 @@ impl Chart {
             for local in 0..patch.verts.len() {
                 if !self.settled[local] {
                     self.uv[local] = self.project(topo.position(patch.verts[local]));
+                    self.normals[local] = topo.vertex_normal(patch.verts[local]);
                     self.settled[local] = true;
                 }
             }
@@ -126,15 +136,10 @@ impl Chart {
                 }
             }
         }
-        while let Some(Entry {
-            vertex,
-            parent,
-            dist,
-        }) = self.heap.pop()
-        {
+        while let Some(Entry { vertex, parent, dist }) = self.heap.pop() {
             let w = vertex as usize;
-            if self.settled[w] {
-                continue;
+            if self.settled[w] || dist > self.dist[w] {
+                continue; // settled, or a stale offer beaten by a shorter one
             }
             self.settle(topo, patch, w, parent as usize, dist);
             patch.for_each_neighbor(topo, vertex, |x| {
@@ -145,15 +150,15 @@ impl Chart {
         }
     }
 
+    /// Offers `to` a path through settled `from`; queued only if shorter than its best so far
+    /// (`dist` holds tentative distances of unsettled vertices).
     fn push(&mut self, topo: &Topology, patch: &Patch, from: u32, to: u32) {
-        let len = topo
-            .position(patch.verts[from as usize])
-            .distance(topo.position(patch.verts[to as usize]));
-        self.heap.push(Entry {
-            dist: self.dist[from as usize] + len,
-            vertex: to,
-            parent: from,
-        });
+        let len = topo.position(patch.verts[from as usize]).distance(topo.position(patch.verts[to as usize]));
+        let dist = self.dist[from as usize] + len;
+        if dist < self.dist[to as usize] {
+            self.dist[to as usize] = dist;
+            self.heap.push(Entry { dist, vertex: to, parent: from });
+        }
     }
 
     fn settle(&mut self, topo: &Topology, patch: &Patch, w: usize, parent: usize, dist: f64) {
@@ -180,10 +185,8 @@ impl Chart {
         }
         self.uv[w] = sum / weight;
         self.dist[w] = dist;
-        self.frames[w] = transport(
-            self.frames[parent],
-            vertex_normal_or(topo, gw, self.frames[parent][2]),
-        );
+        self.normals[w] = topo.vertex_normal(gw);
+        self.frames[w] = transport(self.frames[parent], or(self.normals[w], self.frames[parent][2]));
         self.settled[w] = true;
     }
 
@@ -194,11 +197,7 @@ impl Chart {
         let len2 = e.length_squared();
         let t = e - n * n.dot(e);
         let tl2 = t.length_squared();
-        let t = if tl2 > 0.0 {
-            t * (len2 / tl2).sqrt()
-        } else {
-            t
-        };
+        let t = if tl2 > 0.0 { t * (len2 / tl2).sqrt() } else { t };
         (self.uv[u] + DVec2::new(t.dot(e1), t.dot(e2)), len2)
     }
 
@@ -211,11 +210,7 @@ impl Chart {
         }
         let nearest = (0..self.uv.len())
             .filter(|&u| self.settled[u])
-            .min_by(|&a, &b| {
-                self.uv[a]
-                    .distance_squared(q)
-                    .total_cmp(&self.uv[b].distance_squared(q))
-            })
+            .min_by(|&a, &b| self.uv[a].distance_squared(q).total_cmp(&self.uv[b].distance_squared(q)))
             .expect("level 0 is charted");
         let [e1, e2, _] = self.frames[nearest];
         let d = q - self.uv[nearest];
@@ -223,19 +218,14 @@ impl Chart {
     }
 }
 
-fn vertex_normal_or(topo: &Topology, v: u32, fallback: DVec3) -> DVec3 {
-    let n = topo.vertex_normal(v);
+fn or(n: DVec3, fallback: DVec3) -> DVec3 {
     if n == DVec3::ZERO { fallback } else { n }
 }
 
 /// Carries a frame onto the tangent plane of `normal` by the minimal rotation between normals.
 fn transport(frame: Frame, normal: DVec3) -> Frame {
     let [e1, _, n] = frame;
-    let rotated = if n.dot(normal) > -0.999_999 {
-        DQuat::from_rotation_arc(n, normal) * e1
-    } else {
-        e1
-    };
+    let rotated = if n.dot(normal) > -0.999_999 { DQuat::from_rotation_arc(n, normal) * e1 } else { e1 };
     let (e1, e2) = tangent_frame(normal, &[rotated, frame[1]]);
     [e1, e2, normal]
 }

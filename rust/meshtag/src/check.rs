@@ -106,14 +106,11 @@ pub fn region_shape(topo: &Topology, faces: &[u32]) -> RegionShape {
             union(&mut parent, w[0], w[1]);
         }
     }
-    let pieces = (0..faces.len())
-        .filter(|&i| find(&mut parent, i) == i)
-        .count();
+    let pieces = (0..faces.len()).filter(|&i| find(&mut parent, i) == i).count();
     // Fans: at each vertex, faces joined through the edges at that vertex.
     let mut pinched_vertices = 0;
     for (&v, around) in &corners {
-        let local: FxHashMap<usize, usize> =
-            around.iter().enumerate().map(|(k, &i)| (i, k)).collect();
+        let local: FxHashMap<usize, usize> = around.iter().enumerate().map(|(k, &i)| (i, k)).collect();
         let mut p: Vec<usize> = (0..around.len()).collect();
         for &i in around {
             let vs = topo.face(faces[i]);
@@ -167,16 +164,8 @@ pub fn level_winding(centroids: &[DVec2]) -> Winding {
         high = high.max(advance);
         backward = backward.max(high - advance);
     }
-    let closing = if angles.len() > 1 {
-        wrap(angles[0] - angles[angles.len() - 1])
-    } else {
-        0.0
-    };
-    Winding {
-        turns: (advance + closing) / TAU,
-        advance,
-        backward,
-    }
+    let closing = if angles.len() > 1 { wrap(angles[0] - angles[angles.len() - 1]) } else { 0.0 };
+    Winding { turns: (advance + closing) / TAU, advance, backward }
 }
 
 impl Tagging {
@@ -184,12 +173,7 @@ impl Tagging {
     pub fn chart_centroid(&self, topo: &Topology, f: u32) -> DVec2 {
         let vs = topo.face(f);
         vs.iter()
-            .map(|v| {
-                self.vertex_chart[self
-                    .vertices
-                    .binary_search(v)
-                    .expect("tagged face's vertex")]
-            })
+            .map(|v| self.vertex_chart[self.vertices.binary_search(v).expect("tagged face's vertex")])
             .sum::<DVec2>()
             / vs.len() as f64
     }
@@ -213,10 +197,7 @@ impl Tagging {
             );
         }
         if self.levels_reached < self.levels_requested && !self.hit_boundary {
-            return err(
-                self.levels_reached,
-                "fewer levels than asked for, without hit_boundary".into(),
-            );
+            return err(self.levels_reached, "fewer levels than asked for, without hit_boundary".into());
         }
         let mut seen = FxHashSet::default();
         if let Some(&f) = self.faces.iter().find(|&&f| !seen.insert(f)) {
@@ -229,41 +210,25 @@ impl Tagging {
             }
             let region = &self.faces[..self.level_offsets[l as usize + 1] as usize];
             let shape = region_shape(topo, region);
-            let closed_ok =
-                self.hit_boundary && self.stats.swallowed_component && shape.is_closed();
+            let closed_ok = self.hit_boundary && self.stats.swallowed_component && shape.is_closed();
             if !shape.is_disk() && !closed_ok {
                 return err(l, format!("region is not a disk: {shape:?}"));
             }
             if l == 0 {
                 continue;
             }
-            let centroids: Vec<DVec2> = level
-                .iter()
-                .map(|&f| self.chart_centroid(topo, f))
-                .collect();
+            let centroids: Vec<DVec2> = level.iter().map(|&f| self.chart_centroid(topo, f)).collect();
             let w = level_winding(&centroids);
             if w.backward > MAX_BACKWARD_STEP {
-                return err(
-                    l,
-                    format!("order steps back by {:.1} degrees", w.backward.to_degrees()),
-                );
+                return err(l, format!("order steps back by {:.1} degrees", w.backward.to_degrees()));
             }
             let turns = w.turns.round();
             if (w.turns - turns).abs() > 1e-6 || !(0.0..=1.0).contains(&turns) {
-                return err(
-                    l,
-                    format!("level winds {:.3} times round the seed", w.turns),
-                );
+                return err(l, format!("level winds {:.3} times round the seed", w.turns));
             }
             // A level that does not close round the seed must still advance counter-clockwise.
             if turns == 0.0 && w.advance < -MAX_BACKWARD_STEP {
-                return err(
-                    l,
-                    format!(
-                        "level runs clockwise by {:.1} degrees",
-                        -w.advance.to_degrees()
-                    ),
-                );
+                return err(l, format!("level runs clockwise by {:.1} degrees", -w.advance.to_degrees()));
             }
         }
         // Per-vertex outputs agree with the faces.
@@ -279,13 +244,7 @@ impl Tagging {
         }
         for (v, l) in self.vertices.iter().zip(&self.vertex_levels) {
             if lowest.get(v) != Some(l) {
-                return err(
-                    *l,
-                    format!(
-                        "vertex {v} has level {l}, its faces say {:?}",
-                        lowest.get(v)
-                    ),
-                );
+                return err(*l, format!("vertex {v} has level {l}, its faces say {:?}", lowest.get(v)));
             }
         }
         Ok(())

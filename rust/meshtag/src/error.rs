@@ -75,16 +75,9 @@ impl fmt::Display for MeshError {
             MeshError::Empty { what } => write!(f, "empty mesh: it has no {what}"),
             MeshError::InvalidOffsets { reason } => write!(f, "invalid face offsets: {reason}"),
             MeshError::FaceTooSmall { face, corners } => {
-                write!(
-                    f,
-                    "face {face} has {corners} vertices; a face needs at least 3"
-                )
+                write!(f, "face {face} has {corners} vertices; a face needs at least 3")
             }
-            MeshError::IndexOutOfRange {
-                face,
-                vertex,
-                num_vertices,
-            } => write!(
+            MeshError::IndexOutOfRange { face, vertex, num_vertices } => write!(
                 f,
                 "face {face} refers to vertex {vertex}, out of range for a mesh of \
                  {num_vertices} vertices"
@@ -93,21 +86,14 @@ impl fmt::Display for MeshError {
                 write!(f, "face {face} uses vertex {vertex} more than once")
             }
             MeshError::NonFinite { vertex } => {
-                write!(
-                    f,
-                    "vertex {vertex} has a non-finite position (NaN or infinity)"
-                )
+                write!(f, "vertex {vertex} has a non-finite position (NaN or infinity)")
             }
             MeshError::SeedOutOfRange { face, num_faces } => write!(
                 f,
                 "seed face {face} is out of range: the mesh has {num_faces} faces \
                  (valid: 0..{num_faces})"
             ),
-            MeshError::InvalidOption {
-                name,
-                value,
-                expected,
-            } => {
+            MeshError::InvalidOption { name, value, expected } => {
                 write!(f, "invalid {name} {value}: expected {expected}")
             }
             MeshError::TooLarge { what } => {

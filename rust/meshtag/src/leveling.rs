@@ -8,6 +8,11 @@ use rustc_hash::FxHashMap;
 use crate::Topology;
 use crate::chart::Chart;
 
+/// No face across this edge: a mesh border.
+pub(crate) const NO_MATE: u32 = u32::MAX;
+/// More than one face across this edge: a non-manifold edge.
+pub(crate) const MANY_MATES: u32 = u32::MAX - 1;
+
 /// The faces visited by ML, with local indices for faces and vertices. Everything here is
 /// O(patch): the patch grows one initial ring at a time and never touches the rest of the mesh.
 #[derive(Debug, Clone, Default)]
@@ -20,12 +25,17 @@ pub(crate) struct Patch {
     /// Local vertex ids of each local face's corners: `corners[corner_offsets[f]..]`.
     corners: Vec<u32>,
     corner_offsets: Vec<u32>,
+    /// Per corner `j` of each local face: the other face across edge `j -> j+1` (global id),
+    /// [`NO_MATE`] on a border, [`MANY_MATES`] on a non-manifold edge.
+    mates: Vec<u32>,
     /// Global id per local vertex.
     pub verts: Vec<u32>,
     vert_index: FxHashMap<u32, u32>,
+    /// Lowest initial ring of the patch faces round each local vertex.
+    vertex_ring: Vec<u32>,
     /// Local vertices with a face outside the patch.
     pub frontier: Vec<u32>,
-    /// Rings grown so far.
+    /// Highest initial ring in the patch.
     pub rings: u32,
     /// The connected component has no more faces to grow into.
     pub exhausted: bool,
@@ -34,10 +44,7 @@ pub(crate) struct Patch {
 impl Patch {
     /// A patch holding the level-0 faces as ring 0.
     pub fn new(topo: &Topology, level0: &[u32]) -> Patch {
-        let mut p = Patch {
-            corner_offsets: vec![0],
-            ..Default::default()
-        };
+        let mut p = Patch { corner_offsets: vec![0], ..Default::default() };
         for &f in level0 {
             p.add_face(topo, f, 0);
         }
@@ -50,12 +57,20 @@ impl Patch {
         self.face_index.insert(f, local);
         self.faces.push(f);
         self.ring.push(ring);
-        for &v in topo.face(f) {
+        self.rings = self.rings.max(ring);
+        let vs = topo.face(f);
+        for j in 0..vs.len() {
+            self.mates.push(edge_mate(topo, f, vs[j], vs[(j + 1) % vs.len()]));
+        }
+        for &v in vs {
             let next = self.verts.len() as u32;
             let lv = *self.vert_index.entry(v).or_insert(next);
             if lv == next {
                 self.verts.push(v);
+                self.vertex_ring.push(ring);
             }
+            let r = &mut self.vertex_ring[lv as usize];
+            *r = (*r).min(ring);
             self.corners.push(lv);
         }
         self.corner_offsets.push(self.corners.len() as u32);
@@ -79,43 +94,85 @@ impl Patch {
         &self.corners[self.corner_offsets[lf] as usize..self.corner_offsets[lf + 1] as usize]
     }
 
-    /// Whether some face around global vertex `v` is outside the patch.
-    fn has_outside_face(&self, topo: &Topology, v: u32) -> bool {
-        topo.vertex_faces(v)
-            .iter()
-            .any(|f| !self.face_index.contains_key(f))
+    /// The faces across the edges of local face `lf`, aligned with [`Patch::face_corners`].
+    #[inline]
+    pub fn edge_mates(&self, lf: usize) -> &[u32] {
+        &self.mates[self.corner_offsets[lf] as usize..self.corner_offsets[lf + 1] as usize]
     }
 
-    /// Distinct local vertices of faces `first..` that have a face outside the patch.
+    /// Whether global vertex `v` has a face outside the patch or lies on a mesh border: the
+    /// patch's outer frontier, in the sense of the safety net. O(degree).
+    pub fn is_outer_vertex(&self, topo: &Topology, v: u32) -> bool {
+        topo.vertex_faces(v).iter().any(|&g| {
+            let Some(lg) = self.local_face(g) else { return true };
+            let vs = topo.face(g);
+            let k = vs.len();
+            let j = vs.iter().position(|&x| x == v).expect("a face around v holds v");
+            let mates = self.edge_mates(lg as usize);
+            mates[j] == NO_MATE || mates[(j + k - 1) % k] == NO_MATE
+        })
+    }
+
+    /// Whether some face around global vertex `v` is outside the patch.
+    fn has_outside_face(&self, topo: &Topology, v: u32) -> bool {
+        topo.vertex_faces(v).iter().any(|f| !self.face_index.contains_key(f))
+    }
+
+    /// Distinct local vertices of faces `first..` that have a face outside the patch, in
+    /// first-seen order.
     fn outer_vertices(&self, topo: &Topology, first: usize) -> Vec<u32> {
-        let mut out: Vec<u32> = (first..self.faces.len())
-            .flat_map(|lf| self.face_corners(lf).iter().copied())
-            .filter(|&lv| self.has_outside_face(topo, self.verts[lv as usize]))
-            .collect();
-        out.sort_unstable();
-        out.dedup();
+        let mut seen = vec![false; self.verts.len()];
+        let mut out = Vec::new();
+        for lf in first..self.faces.len() {
+            for &lv in self.face_corners(lf) {
+                if !std::mem::replace(&mut seen[lv as usize], true)
+                    && self.has_outside_face(topo, self.verts[lv as usize])
+                {
+                    out.push(lv);
+                }
+            }
+        }
         out
     }
 
-    /// Grows one initial ring: every face sharing a vertex with the frontier. Returns the local
-    /// id of the first new face. O(new ring · degree).
-    pub fn grow_ring(&mut self, topo: &Topology) -> usize {
+    /// Grows the patch by the faces round the frontier vertices `grow` says to (all of them:
+    /// one initial ring). A new face's ring is one more than the lowest ring round its corners
+    /// already in the patch. Returns the local id of the first new face. O(new faces · degree).
+    pub fn grow(&mut self, topo: &Topology, grow: impl Fn(u32) -> bool) -> usize {
         let first = self.faces.len();
-        let ring = self.rings + 1;
         let frontier = std::mem::take(&mut self.frontier);
+        let mut kept = Vec::new();
         for &lv in &frontier {
+            if !grow(lv) {
+                kept.push(lv);
+                continue;
+            }
             for &f in topo.vertex_faces(self.verts[lv as usize]) {
                 if !self.face_index.contains_key(&f) {
+                    let ring = 1 + topo
+                        .face(f)
+                        .iter()
+                        .filter_map(|&v| self.local_vertex(v))
+                        .map(|x| self.vertex_ring[x as usize])
+                        .min()
+                        .expect("a face round a patch vertex has it");
                     self.add_face(topo, f, ring);
                 }
             }
         }
-        if self.faces.len() == first {
+        if self.faces.len() == first && kept.is_empty() {
             self.exhausted = true;
-        } else {
-            self.rings = ring;
         }
-        self.frontier = self.outer_vertices(topo, first);
+        let mut seen = vec![false; self.verts.len()];
+        let new_corners = (first..self.faces.len()).flat_map(|lf| self.face_corners(lf).iter().copied());
+        let candidates: Vec<u32> = kept.into_iter().chain(new_corners).collect();
+        self.frontier = candidates
+            .into_iter()
+            .filter(|&lv| {
+                !std::mem::replace(&mut seen[lv as usize], true)
+                    && self.has_outside_face(topo, self.verts[lv as usize])
+            })
+            .collect();
         first
     }
 
@@ -128,19 +185,47 @@ impl Patch {
             };
             let cs = self.face_corners(lg as usize);
             let k = cs.len();
-            let j = cs
-                .iter()
-                .position(|&c| c == lv)
-                .expect("a face around v holds v");
+            let j = cs.iter().position(|&c| c == lv).expect("a face around v holds v");
             f(cs[(j + 1) % k]);
             f(cs[(j + k - 1) % k]);
         }
     }
 }
 
-/// A convex quad in the chart, corners counter-clockwise: a level box `B^i`.
+/// The face other than `f` across edge `a - b`: a merge of the two sorted vertex -> face
+/// lists, O(degree of a + degree of b).
+fn edge_mate(topo: &Topology, f: u32, a: u32, b: u32) -> u32 {
+    let (fa, fb) = (topo.vertex_faces(a), topo.vertex_faces(b));
+    let (mut i, mut j, mut mate) = (0, 0, NO_MATE);
+    while i < fa.len() && j < fb.len() {
+        match fa[i].cmp(&fb[j]) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                let g = fa[i];
+                // Two shared vertices make a shared edge on triangles; check n-gons.
+                if g != f && (topo.face(g).len() == 3 || topo.face_has_edge(g, a, b)) {
+                    mate = if mate == NO_MATE { g } else { MANY_MATES };
+                }
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    mate
+}
+
+/// A convex quad in the chart, corners counter-clockwise: a level box `B^i`, with the unit
+/// normals of its anchor lines precomputed for the hot tests.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Quad(pub [DVec2; 4]);
+pub(crate) struct Quad(pub [DVec2; 4], Lines);
+
+/// Anchor line `d` is `{x : n[d] . x = c[d]}`, `n[d]` the unit normal on its left (inside).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Lines {
+    n: [DVec2; 4],
+    c: [f64; 4],
+}
 
 #[inline]
 fn coord(p: DVec2) -> Coord<f64> {
@@ -148,30 +233,42 @@ fn coord(p: DVec2) -> Coord<f64> {
 }
 
 impl Quad {
+    /// The quad with these corners.
+    pub fn new(corners: [DVec2; 4]) -> Quad {
+        let n = [0, 1, 2, 3].map(|d| (corners[(d + 1) % 4] - corners[d]).normalize_or_zero().perp());
+        let c = [0, 1, 2, 3].map(|d| n[d].dot(corners[d]));
+        Quad(corners, Lines { n, c })
+    }
+
     /// Signed distance of `x` from anchor line `d` (`p_d -> p_{d+1}`), positive on the left
-    /// (inside). The sign comes from Shewchuk's exact orient2d.
+    /// (inside). Plain arithmetic: its error (~1e-16 of the coordinates) is far below the
+    /// seed-scaled tolerance every caller compares it with.
     #[inline]
     pub fn side(&self, d: usize, x: DVec2) -> f64 {
-        let (a, b) = (self.0[d % 4], self.0[(d + 1) % 4]);
-        let len = a.distance(b);
-        let o = orient2d(coord(a), coord(b), coord(x));
-        if len > 0.0 { o / len } else { o }
+        let d = d % 4;
+        self.1.n[d].dot(x) - self.1.c[d]
     }
 
     /// Inside or on the boundary, within `tol` (a positive `tol` widens the quad).
+    #[inline]
     pub fn contains(&self, x: DVec2, tol: f64) -> bool {
         (0..4).all(|d| self.side(d, x) >= -tol)
     }
 
     /// Strictly inside, by more than `tol`.
+    #[inline]
     pub fn strictly_contains(&self, x: DVec2, tol: f64) -> bool {
         (0..4).all(|d| self.side(d, x) > tol)
     }
 
-    /// Every corner turns left, by more than `tol` relative to the edge lengths.
+    /// Every corner turns left: Shewchuk's exact orient2d, and by more than `tol` in distance.
     pub fn is_strictly_convex(&self, tol: f64) -> bool {
+        let c = &self.0;
         (0..4).all(|d| {
-            self.side(d, self.0[(d + 2) % 4]) > tol && self.side(d, self.0[(d + 3) % 4]) > tol
+            let (a, b, e) = (c[d], c[(d + 1) % 4], c[(d + 2) % 4]);
+            orient2d(coord(a), coord(b), coord(e)) > 0.0
+                && self.side(d, e) > tol
+                && self.side(d, c[(d + 3) % 4]) > tol
         })
     }
 
@@ -187,7 +284,13 @@ impl Quad {
 
     /// Unit direction of anchor line `d`.
     pub fn direction(&self, d: usize) -> DVec2 {
-        (self.0[(d + 1) % 4] - self.0[d % 4]).normalize_or_zero()
+        -self.1.n[d % 4].perp()
+    }
+
+    /// Axis-aligned bounds `(min, max)` of the corners.
+    pub fn bounds(&self) -> (DVec2, DVec2) {
+        let c = &self.0;
+        (c[0].min(c[1]).min(c[2]).min(c[3]), c[0].max(c[1]).max(c[2]).max(c[3]))
     }
 }
 
@@ -229,7 +332,7 @@ impl Ring {
 /// around `B^{i-1}` (snapping can skew a box), `B^{i-1}` scaled about its centroid instead,
 /// by the mean anchor-vector length: always convex and around it.
 pub(crate) fn candidates(prev: &Quad, v: &[DVec2; 4], tol: f64) -> Quad {
-    let c = Quad([0, 1, 2, 3].map(|d| prev.0[d] + v[d]));
+    let c = Quad::new([0, 1, 2, 3].map(|d| prev.0[d] + v[d]));
     if c.surrounds(prev, tol) {
         return c;
     }
@@ -237,7 +340,7 @@ pub(crate) fn candidates(prev: &Quad, v: &[DVec2; 4], tol: f64) -> Quad {
     let reach = v.iter().map(|x| x.length()).sum::<f64>() / 4.0;
     let radius = prev.0.iter().map(|p| p.distance(m)).sum::<f64>() / 4.0;
     let s = 1.0 + reach / radius.max(tol.max(f64::MIN_POSITIVE));
-    Quad(prev.0.map(|p| m + (p - m) * s))
+    Quad::new(prev.0.map(|p| m + (p - m) * s))
 }
 
 /// Snaps each candidate corner to the nearest patch vertex within `radius[d]` that lies
@@ -262,8 +365,9 @@ pub(crate) fn snap_anchors(
             .collect();
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for (_, u) in near {
-            let mut trial = quad;
-            trial.0[d] = chart.uv[u];
+            let mut corners = quad.0;
+            corners[d] = chart.uv[u];
+            let trial = Quad::new(corners);
             if trial.surrounds(prev, tol) {
                 quad = trial;
                 chosen[d] = Some(u as u32);
@@ -279,23 +383,14 @@ mod tests {
     use super::*;
 
     fn sq(lo: f64, hi: f64) -> Quad {
-        Quad([
-            DVec2::new(lo, lo),
-            DVec2::new(hi, lo),
-            DVec2::new(hi, hi),
-            DVec2::new(lo, hi),
-        ])
+        Quad::new([DVec2::new(lo, lo), DVec2::new(hi, lo), DVec2::new(hi, hi), DVec2::new(lo, hi)])
     }
 
     #[test]
     fn pinwheel_sub_boxes_tile_the_ring_as_documented() {
         // ALGORITHM.md: inner [0,1]^2, outer [-1,2]^2 gives b0 = [-1,1]x[-1,0],
         // b1 = [1,2]x[-1,1], b2 = [0,2]x[1,2], b3 = [-1,0]x[0,2].
-        let ring = Ring {
-            inner: sq(0.0, 1.0),
-            outer: sq(-1.0, 2.0),
-            tol: 1e-12,
-        };
+        let ring = Ring { inner: sq(0.0, 1.0), outer: sq(-1.0, 2.0), tol: 1e-12 };
         let at = |x: f64, y: f64| ring.sub_box_strict(DVec2::new(x, y));
         assert_eq!(at(-0.5, -0.5), Some(0));
         assert_eq!(at(0.5, -0.5), Some(0));
@@ -311,10 +406,8 @@ mod tests {
         // boundary line.
         for i in 0..60 {
             for j in 0..60 {
-                let p = DVec2::new(
-                    -1.0 + 3.0 * (i as f64 + 0.5) / 60.0,
-                    -1.0 + 3.0 * (j as f64 + 0.5) / 60.0,
-                );
+                let p =
+                    DVec2::new(-1.0 + 3.0 * (i as f64 + 0.5) / 60.0, -1.0 + 3.0 * (j as f64 + 0.5) / 60.0);
                 let inner = ring.inner.strictly_contains(p, 0.0);
                 let hits = (0..4).filter(|&d| {
                     ring.outer.side(d, p) > 0.0
@@ -330,12 +423,7 @@ mod tests {
     #[test]
     fn candidates_fall_back_to_a_scaled_box_when_skewed() {
         let prev = sq(0.0, 1.0);
-        let v = [
-            DVec2::new(-1.0, -1.0),
-            DVec2::new(1.0, -1.0),
-            DVec2::new(1.0, 1.0),
-            DVec2::new(-1.0, 1.0),
-        ];
+        let v = [DVec2::new(-1.0, -1.0), DVec2::new(1.0, -1.0), DVec2::new(1.0, 1.0), DVec2::new(-1.0, 1.0)];
         assert_eq!(candidates(&prev, &v, 1e-12), sq(-1.0, 2.0));
         // A vector set that folds the box: corner 0 pushed across the diagonal.
         let bad = [DVec2::new(3.0, 3.0), v[1], v[2], v[3]];

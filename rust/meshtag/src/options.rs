@@ -120,15 +120,9 @@ mod tests {
 
     #[test]
     fn rejects_non_positive_aspect() {
-        let o = TagOptions {
-            aspect: 0.0,
-            ..Default::default()
-        };
+        let o = TagOptions { aspect: 0.0, ..Default::default() };
         assert!(o.validate().unwrap_err().to_string().contains("aspect"));
-        let o = TagOptions {
-            aspect: f64::NAN,
-            ..Default::default()
-        };
+        let o = TagOptions { aspect: f64::NAN, ..Default::default() };
         assert!(o.validate().is_err());
     }
 }

@@ -29,11 +29,7 @@ pub(crate) fn seed_quad(topo: &Topology, f: u32) -> SeedQuad {
     let vs = topo.face(f);
     let (level0, corner_vertices, corners) = match vs.len() {
         3 => triangle_seed(topo, f),
-        4 => (
-            vec![f],
-            [Some(vs[0]), Some(vs[1]), Some(vs[2]), Some(vs[3])],
-            vs_pos(topo, vs),
-        ),
+        4 => (vec![f], [Some(vs[0]), Some(vs[1]), Some(vs[2]), Some(vs[3])], vs_pos(topo, vs)),
         _ => {
             let four = ngon_corners(topo, f);
             (vec![f], four.map(Some), four.map(|v| topo.position(v)))
@@ -50,24 +46,11 @@ pub(crate) fn seed_quad(topo: &Topology, f: u32) -> SeedQuad {
     .find(|n| *n != DVec3::ZERO)
     .unwrap_or(DVec3::Z);
     let (e1, e2) = tangent_frame(normal, &[corners[1] - corners[0], corners[2] - corners[1]]);
-    SeedQuad {
-        level0,
-        corners,
-        corner_vertices,
-        center,
-        normal,
-        e1,
-        e2,
-    }
+    SeedQuad { level0, corners, corner_vertices, center, normal, e1, e2 }
 }
 
 fn vs_pos(topo: &Topology, vs: &[u32]) -> [DVec3; 4] {
-    [
-        topo.position(vs[0]),
-        topo.position(vs[1]),
-        topo.position(vs[2]),
-        topo.position(vs[3]),
-    ]
+    [topo.position(vs[0]), topo.position(vs[1]), topo.position(vs[2]), topo.position(vs[3])]
 }
 
 /// A unit tangent from the first usable direction, and its partner `normal x e1`.
@@ -87,9 +70,7 @@ fn triangle_seed(topo: &Topology, f: u32) -> Corners {
     let vs = topo.face(f);
     let pos = |v: u32| topo.position(v);
     // Edges in winding order (x -> y, third vertex z), longest first; ties keep winding order.
-    let mut edges: Vec<(u32, u32, u32)> = (0..3)
-        .map(|j| (vs[j], vs[(j + 1) % 3], vs[(j + 2) % 3]))
-        .collect();
+    let mut edges: Vec<(u32, u32, u32)> = (0..3).map(|j| (vs[j], vs[(j + 1) % 3], vs[(j + 2) % 3])).collect();
     edges.sort_by(|a, b| {
         let la = pos(a.0).distance_squared(pos(a.1));
         let lb = pos(b.0).distance_squared(pos(b.1));
@@ -114,9 +95,7 @@ fn triangle_seed(topo: &Topology, f: u32) -> Corners {
             .copied()
             .filter(|&v| v != p0 && v != p2)
             .min_by(|&a, &b| {
-                pos(a)
-                    .distance_squared(reflected)
-                    .total_cmp(&pos(b).distance_squared(reflected))
+                pos(a).distance_squared(reflected).total_cmp(&pos(b).distance_squared(reflected))
             })
             .expect("a face has at least 3 distinct vertices");
         return (
@@ -129,11 +108,7 @@ fn triangle_seed(topo: &Topology, f: u32) -> Corners {
     let (x, y, z) = edges[0];
     let (p0, p1, p2) = (y, z, x);
     let p3 = pos(p0) + pos(p2) - pos(p1);
-    (
-        vec![f],
-        [Some(p0), Some(p1), Some(p2), None],
-        [pos(p0), pos(p1), pos(p2), p3],
-    )
+    (vec![f], [Some(p0), Some(p1), Some(p2), None], [pos(p0), pos(p1), pos(p2), p3])
 }
 
 /// N-gon: the four vertices extreme along the diagonals of its best-fit rectangle, in winding
@@ -160,31 +135,15 @@ fn ngon_corners(topo: &Topology, f: u32) -> [u32; 4] {
     let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let u = a * theta.cos() + b * theta.sin();
     let w = n.cross(u);
-    let hu = pts
-        .iter()
-        .map(|p| (*p - c).dot(u).abs())
-        .fold(0.0, f64::max);
-    let hw = pts
-        .iter()
-        .map(|p| (*p - c).dot(w).abs())
-        .fold(0.0, f64::max);
+    let hu = pts.iter().map(|p| (*p - c).dot(u).abs()).fold(0.0, f64::max);
+    let hw = pts.iter().map(|p| (*p - c).dot(w).abs()).fold(0.0, f64::max);
     // Corner directions of the rectangle, counter-clockwise.
-    let targets = [
-        u * hu + w * hw,
-        -u * hu + w * hw,
-        -u * hu - w * hw,
-        u * hu - w * hw,
-    ];
+    let targets = [u * hu + w * hw, -u * hu + w * hw, -u * hu - w * hw, u * hu - w * hw];
     let mut chosen: Vec<usize> = Vec::with_capacity(4);
     for t in targets {
         let best = (0..k)
             .filter(|j| !chosen.contains(j))
-            .max_by(|&i, &j| {
-                (pts[i] - c)
-                    .dot(t)
-                    .total_cmp(&(pts[j] - c).dot(t))
-                    .then(j.cmp(&i))
-            })
+            .max_by(|&i, &j| (pts[i] - c).dot(t).total_cmp(&(pts[j] - c).dot(t)).then(j.cmp(&i)))
             .expect("k >= 5 leaves a free vertex");
         chosen.push(best);
     }
@@ -225,12 +184,7 @@ mod tests {
     #[test]
     fn border_longest_edge_falls_back_to_the_longest_inner_edge() {
         // Triangle 0 = (0,1,2) with long border edge 1-2; it shares the short edge 0-1 with face 1.
-        let p = vec![
-            DVec3::ZERO,
-            DVec3::X,
-            DVec3::new(0.0, 3.0, 0.0),
-            DVec3::new(0.5, -0.5, 0.0),
-        ];
+        let p = vec![DVec3::ZERO, DVec3::X, DVec3::new(0.0, 3.0, 0.0), DVec3::new(0.5, -0.5, 0.0)];
         let t = Topology::from_triangles(p, &[[0, 1, 2], [1, 0, 3]]).unwrap();
         let s = seed_quad(&t, 0);
         assert_eq!(s.level0, vec![0, 1]);
@@ -253,10 +207,7 @@ mod tests {
         sorted.dedup();
         assert_eq!(sorted.len(), 4);
         // Winding order from the first: strictly increasing modulo k.
-        let rel: Vec<u32> = vs
-            .iter()
-            .map(|v| (v + k as u32 - vs[0]) % k as u32)
-            .collect();
+        let rel: Vec<u32> = vs.iter().map(|v| (v + k as u32 - vs[0]) % k as u32).collect();
         assert!(rel.windows(2).all(|w| w[0] < w[1]), "{vs:?}");
     }
 }

@@ -4,7 +4,7 @@
 use glam::{DVec2, DVec3};
 
 use crate::chart::Chart;
-use crate::leveling::{Patch, Quad, Ring, candidates, snap_anchors};
+use crate::leveling::{MANY_MATES, NO_MATE, Patch, Quad, Ring, candidates, snap_anchors};
 use crate::seed::{SeedQuad, seed_quad};
 use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tagging, Topology};
 
@@ -55,6 +55,9 @@ struct Tagger<'a> {
     level: Vec<i32>,
     /// Per local vertex: on the patch's outer frontier or on a mesh border (cached).
     outer_vertex: Vec<Option<bool>>,
+    /// Safety-net marks per local face, stamped with the level that set them.
+    visit: Vec<u32>,
+    outer: Vec<u32>,
     vectors: [DVec2; 4],
     tol: f64,
     boxes: Vec<Quad>,
@@ -78,6 +81,8 @@ impl<'a> Tagger<'a> {
             chart,
             level: vec![0; n0],
             outer_vertex: Vec::new(),
+            visit: Vec::new(),
+            outer: Vec::new(),
             vectors: [DVec2::ZERO; 4],
             tol: 0.0,
             boxes: Vec::new(),
@@ -94,22 +99,15 @@ impl<'a> Tagger<'a> {
     fn init_seed_box(&mut self) {
         let q: [DVec2; 4] = [0, 1, 2, 3].map(|d| match self.seed.corner_vertices[d] {
             Some(v) => {
-                self.chart.uv[self
-                    .patch
-                    .local_vertex(v)
-                    .expect("seed corners are in level 0") as usize]
+                self.chart.uv[self.patch.local_vertex(v).expect("seed corners are in level 0") as usize]
             }
             None => self.chart.project(self.seed.corners[d]),
         });
-        let seed_box = Quad(q);
+        let seed_box = Quad::new(q);
         let scale = q.iter().map(|p| p.length()).fold(0.0, f64::max);
-        let use_seed =
-            self.opts.shape == Shape::Seed && seed_box.is_strictly_convex(REL_TOL * scale);
-        let (b0, vertices) = if use_seed {
-            (seed_box, self.seed.corner_vertices)
-        } else {
-            (self.square_box(&q), [None; 4])
-        };
+        let use_seed = self.opts.shape == Shape::Seed && seed_box.is_strictly_convex(REL_TOL * scale);
+        let (b0, vertices) =
+            if use_seed { (seed_box, self.seed.corner_vertices) } else { (self.square_box(&q), [None; 4]) };
         self.vectors = [0, 1, 2, 3].map(|d| b0.0[d] - b0.0[(d + 2) % 4]);
         let reach = self.vectors.iter().map(|v| v.length()).fold(0.0, f64::max);
         self.tol = REL_TOL * reach;
@@ -131,23 +129,14 @@ impl<'a> Tagger<'a> {
         let (s, c) = self.opts.angle.sin_cos();
         let (u, w) = (DVec2::new(c, s), DVec2::new(-s, c));
         let a = self.opts.aspect;
-        let mut k = q
-            .iter()
-            .map(|p| (p.dot(u).abs() / a).max(p.dot(w).abs()))
-            .fold(0.0, f64::max);
+        let mut k = q.iter().map(|p| (p.dot(u).abs() / a).max(p.dot(w).abs())).fold(0.0, f64::max);
         if k.is_nan() || k <= 0.0 {
             k = self.fallback_half_size();
         }
         let sq = [-a * u - w, a * u - w, a * u + w, -a * u + w].map(|p| p * k);
-        let cost = |r: usize| {
-            (0..4)
-                .map(|d| sq[(d + r) % 4].distance_squared(q[d]))
-                .sum::<f64>()
-        };
-        let r = (0..4)
-            .min_by(|&x, &y| cost(x).total_cmp(&cost(y)))
-            .expect("four rotations");
-        Quad([0, 1, 2, 3].map(|d| sq[(d + r) % 4]))
+        let cost = |r: usize| (0..4).map(|d| sq[(d + r) % 4].distance_squared(q[d])).sum::<f64>();
+        let r = (0..4).min_by(|&x, &y| cost(x).total_cmp(&cost(y))).expect("four rotations");
+        Quad::new([0, 1, 2, 3].map(|d| sq[(d + r) % 4]))
     }
 
     /// Half the mean edge length round the seed, for a seed of zero size.
@@ -158,9 +147,7 @@ impl<'a> Tagger<'a> {
             for &f in topo.vertex_faces(v) {
                 let vs = topo.face(f);
                 for j in 0..vs.len() {
-                    sum += topo
-                        .position(vs[j])
-                        .distance(topo.position(vs[(j + 1) % vs.len()]));
+                    sum += topo.position(vs[j]).distance(topo.position(vs[(j + 1) % vs.len()]));
                     n += 1;
                 }
             }
@@ -176,31 +163,17 @@ impl<'a> Tagger<'a> {
             let mut found = None;
             for _ in 0..=EMPTY_LEVEL_RETRIES {
                 let radius = self.vectors.map(|v| v.length() * SNAP_FRACTION);
-                let margin = radius.iter().copied().fold(0.0, f64::max);
-                self.grow_to_cover(&outer, margin);
-                let (chosen, quad) = snap_anchors(
-                    &prev,
-                    &outer,
-                    &radius,
-                    &self.chart,
-                    |u| self.usable_vertex(u),
-                    self.tol,
-                );
+                self.grow_to_cover(&outer, radius.iter().copied().fold(0.0, f64::max));
+                let (chosen, quad) =
+                    snap_anchors(&prev, &outer, &radius, &self.chart, |u| self.usable_vertex(u), self.tol);
                 self.grow_to_cover(&quad, 0.0);
-                let ring = Ring {
-                    inner: prev,
-                    outer: quad,
-                    tol: self.tol,
-                };
+                let ring = Ring { inner: prev, outer: quad, tol: self.tol };
                 let faces = self.tag_level(i, &ring);
                 if !faces.is_empty() {
                     found = Some((chosen, quad, faces));
                     break;
                 }
-                if self.patch.exhausted
-                    && self.patch.frontier.is_empty()
-                    && !self.has_untagged_neighbour()
-                {
+                if self.patch.exhausted && self.patch.frontier.is_empty() && !self.has_untagged_neighbour() {
                     break;
                 }
                 // Nothing fell in this box (faces much larger than the seed): enlarge it.
@@ -233,25 +206,29 @@ impl<'a> Tagger<'a> {
         (0..self.patch.faces.len()).any(|lf| {
             self.level[lf] < 0
                 && self.patch.face_corners(lf).iter().any(|&lv| {
-                    self.topo
-                        .vertex_faces(self.patch.verts[lv as usize])
-                        .iter()
-                        .any(|&g| self.in_region(g))
+                    self.topo.vertex_faces(self.patch.verts[lv as usize]).iter().any(|&g| self.in_region(g))
                 })
         })
     }
 
-    /// Grows the patch ring by ring until no frontier vertex lies in `quad` widened by
-    /// `margin`, or the component is used up (ML step 1).
-    fn grow_to_cover(&mut self, quad: &Quad, margin: f64) {
+    /// Grows the patch ring by ring until no frontier vertex lies in `quad` or within `radius`
+    /// of one of its corners, or the component is used up (ML step 1).
+    fn grow_to_cover(&mut self, quad: &Quad, radius: f64) {
         loop {
-            let uncovered = self.patch.frontier.iter().any(|&lv| {
-                self.usable_vertex(lv as usize) && quad.contains(self.chart.uv[lv as usize], margin)
-            });
-            if !uncovered || self.patch.exhausted {
+            // The box itself, and discs of the snap radius round its corners (where anchors are
+            // looked for); not the whole box widened, which would grow a ring too many.
+            let (chart, tol, planar, up) =
+                (&self.chart, self.tol, self.opts.chart == ChartKind::Planar, self.seed.normal);
+            let wanted = |lv: u32| {
+                let (x, n) = (chart.uv[lv as usize], chart.normal(lv as usize));
+                (!planar || faces_up(n, up))
+                    && (quad.contains(x, tol) || quad.0.iter().any(|c| c.distance(x) <= radius))
+            };
+            if !self.patch.frontier.iter().any(|&lv| wanted(lv)) || self.patch.exhausted {
                 return;
             }
-            let first = self.patch.grow_ring(self.topo);
+            // Grow only where the box is not covered yet: the patch hugs the box.
+            let first = self.patch.grow(self.topo, wanted);
             self.chart.extend(self.topo, &self.patch, first);
             self.level.resize(self.patch.faces.len(), -1);
             self.outer_vertex.clear();
@@ -261,32 +238,22 @@ impl<'a> Tagger<'a> {
 
     /// In the planar chart, a vertex whose normal points away from the seed's is never used.
     fn usable_vertex(&self, lv: usize) -> bool {
-        self.opts.chart != ChartKind::Planar || {
-            let n = self.topo.vertex_normal(self.patch.verts[lv]);
-            n == DVec3::ZERO || n.dot(self.seed.normal) > 0.0
-        }
+        self.opts.chart != ChartKind::Planar || faces_up(self.chart.normal(lv), self.seed.normal)
     }
 
     /// In the planar chart, a face whose normal points away from the seed's is never accepted.
     fn usable_face(&self, lf: usize) -> bool {
-        self.opts.chart != ChartKind::Planar || {
-            let n = self.topo.face_area_normal(self.patch.faces[lf]);
-            n == DVec3::ZERO || n.dot(self.seed.normal) > 0.0
-        }
+        self.opts.chart != ChartKind::Planar
+            || faces_up(self.topo.face_area_normal(self.patch.faces[lf]), self.seed.normal)
     }
 
     fn centroid(&self, lf: usize) -> DVec2 {
         let cs = self.patch.face_corners(lf);
-        cs.iter()
-            .map(|&lv| self.chart.uv[lv as usize])
-            .sum::<DVec2>()
-            / cs.len() as f64
+        cs.iter().map(|&lv| self.chart.uv[lv as usize]).sum::<DVec2>() / cs.len() as f64
     }
 
     fn in_region(&self, g: u32) -> bool {
-        self.patch
-            .local_face(g)
-            .is_some_and(|lf| self.level[lf as usize] >= 0)
+        self.patch.local_face(g).is_some_and(|lf| self.level[lf as usize] >= 0)
     }
 
     /// Re-leveling of level `i` (3.3.1) and sorting (3.3.2). Returns the level's local faces in
@@ -294,9 +261,21 @@ impl<'a> Tagger<'a> {
     fn tag_level(&mut self, i: u32, ring: &Ring) -> Vec<u32> {
         let robust = self.opts.mode == Mode::Robust;
         let mut cands = Vec::new();
+        // Every candidate has its centroid or a corner in B^i, so its corners' bounds meet
+        // B^i's: an exact, cheap first test.
+        let (lo, hi) = ring.outer.bounds();
+        let (lo, hi) = (lo - self.tol, hi + self.tol);
         for lf in 0..self.patch.faces.len() {
-            if self.level[lf] >= 0 || !self.usable_face(lf) || (!robust && self.patch.ring[lf] < i)
-            {
+            if self.level[lf] >= 0 || (!robust && self.patch.ring[lf] < i) {
+                continue;
+            }
+            let corners = self.patch.face_corners(lf);
+            let (mut flo, mut fhi) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN));
+            for &lv in corners {
+                let p = self.chart.uv[lv as usize];
+                (flo, fhi) = (flo.min(p), fhi.max(p));
+            }
+            if fhi.x < lo.x || fhi.y < lo.y || flo.x > hi.x || flo.y > hi.y || !self.usable_face(lf) {
                 continue;
             }
             let c = self.centroid(lf);
@@ -305,29 +284,17 @@ impl<'a> Tagger<'a> {
             } else if robust && ring.inner.contains(c, self.tol) {
                 Some(None)
             } else {
-                // "First hit" in order of distance from the centroid: the sub-box nearest the
-                // face, so that sorting places a large face where it lies.
-                let mut corners: Vec<DVec2> = self
-                    .patch
-                    .face_corners(lf)
+                // Pass 2: a corner strictly inside some sub-box. Sorting then places the face
+                // by its centroid's polar angle, as for faces from inside B^{i-1}: a sliver
+                // reaching into `b_d` with one corner may lie a quarter turn away from it.
+                corners
                     .iter()
                     .map(|&lv| self.chart.uv[lv as usize])
-                    .collect();
-                corners.sort_by(|a, b| a.distance_squared(c).total_cmp(&b.distance_squared(c)));
-                // Membership comes from the corner; sorting places the face by its centroid's
-                // polar angle, as for faces from inside B^{i-1}: a sliver reaching into `b_d`
-                // with one corner may lie a quarter turn away from it.
-                corners
-                    .into_iter()
-                    .find_map(|x| ring.sub_box_strict(x))
-                    .map(|_| None)
+                    .any(|x| ring.sub_box_strict(x).is_some())
+                    .then_some(None)
             };
             if let Some(sub_box) = sub_box {
-                cands.push(Candidate {
-                    local: lf as u32,
-                    sub_box,
-                    dist: c.length(),
-                });
+                cands.push(Candidate { local: lf as u32, sub_box, dist: c.length() });
             }
         }
         let admitted = if robust { self.admit(i, cands) } else { cands };
@@ -336,7 +303,8 @@ impl<'a> Tagger<'a> {
         }
         let mut admitted = admitted;
         if robust {
-            admitted.extend(self.safety_net(i));
+            let filled = self.safety_net(i, &admitted);
+            admitted.extend(filled);
         }
         for c in &admitted {
             if self.has_border_edge(c.local as usize) {
@@ -395,13 +363,15 @@ impl<'a> Tagger<'a> {
             shared_vec = vec![false; k];
             &mut shared_vec
         };
+        let mates = self.patch.edge_mates(lf);
         for j in 0..k {
-            let mut n = 0;
-            for g in topo.edge_faces(vs[j], vs[(j + 1) % k]) {
-                if g != f && self.in_region(g) {
-                    n += 1;
+            let n = match mates[j] {
+                NO_MATE => 0,
+                MANY_MATES => {
+                    topo.edge_faces(vs[j], vs[(j + 1) % k]).filter(|&g| g != f && self.in_region(g)).count()
                 }
-            }
+                g => usize::from(self.in_region(g)),
+            };
             if n > 1 {
                 return Admission::No; // would make a non-manifold edge inside the region
             }
@@ -414,9 +384,7 @@ impl<'a> Tagger<'a> {
         if count == k {
             return Admission::Closes;
         }
-        let runs = (0..k)
-            .filter(|&j| shared[j] && !shared[(j + k - 1) % k])
-            .count();
+        let runs = (0..k).filter(|&j| shared[j] && !shared[(j + k - 1) % k]).count();
         if runs != 1 {
             return Admission::No;
         }
@@ -431,94 +399,100 @@ impl<'a> Tagger<'a> {
     }
 
     fn has_border_edge(&self, lf: usize) -> bool {
-        let vs = self.topo.face(self.patch.faces[lf]);
-        let k = vs.len();
-        (0..k).any(|j| self.topo.is_border_edge(vs[j], vs[(j + 1) % k]))
+        self.patch.edge_mates(lf).contains(&NO_MATE)
     }
 
-    fn is_outer_vertex(&mut self, lv: u32) -> bool {
+    /// Safety net (MT step 1 d): untagged patch components (by edges) that reach neither the
+    /// patch's outer frontier nor a mesh border are holes; fill them. With admission rule (b)
+    /// this never fires; `stats.safety_net_faces` counts it. A hole closed at level `i` touches
+    /// a face admitted at level `i`, so the search starts there and stops at the first sign of
+    /// the outside: O(faces between the level and the frontier).
+    fn safety_net(&mut self, i: u32, admitted: &[Candidate]) -> Vec<Candidate> {
+        let n = self.patch.faces.len();
+        self.visit.resize(n, 0);
+        self.outer.resize(n, 0);
+        let stamp = i;
+        let mut closed: Vec<Vec<u32>> = Vec::new();
+        let mut reached_outside = false;
+        let mut queue: Vec<u32> = Vec::new();
+        for c in admitted {
+            for j in 0..self.patch.edge_mates(c.local as usize).len() {
+                let mate = self.patch.edge_mates(c.local as usize)[j];
+                let Some(start) = self.untagged_patch_face(mate) else { continue };
+                if self.visit[start] == stamp {
+                    continue;
+                }
+                queue.clear();
+                queue.push(start as u32);
+                self.visit[start] = stamp;
+                let (mut head, mut outside) = (0, false);
+                while head < queue.len() && !outside {
+                    let lf = queue[head] as usize;
+                    head += 1;
+                    let corners = self.patch.face_corners(lf).len();
+                    if self.outer[lf] == stamp
+                        || (0..corners).any(|k| self.outer_vertex(self.patch.face_corners(lf)[k]))
+                    {
+                        outside = true;
+                        break;
+                    }
+                    for k in 0..corners {
+                        let m = self.patch.edge_mates(lf)[k];
+                        if m != NO_MATE && m != MANY_MATES && self.patch.local_face(m).is_none() {
+                            outside = true;
+                        }
+                        if let Some(lg) = self.untagged_patch_face(m) {
+                            if self.visit[lg] != stamp {
+                                self.visit[lg] = stamp;
+                                queue.push(lg as u32);
+                            } else if self.outer[lg] == stamp {
+                                outside = true; // joins a piece already known to reach out
+                            }
+                        }
+                    }
+                }
+                if outside {
+                    reached_outside = true;
+                    for &lf in &queue {
+                        self.outer[lf as usize] = stamp;
+                    }
+                } else {
+                    closed.push(queue.clone());
+                }
+            }
+        }
+        // A used-up closed component has no outside: its largest untagged piece is the outside.
+        if !reached_outside && !closed.is_empty() {
+            let largest = (0..closed.len()).max_by_key(|&c| (closed[c].len(), std::cmp::Reverse(c)));
+            closed.swap_remove(largest.expect("non-empty"));
+        }
+        let mut filled = Vec::new();
+        for lf in closed.into_iter().flatten() {
+            self.level[lf as usize] = i as i32;
+            let c = self.centroid(lf as usize);
+            filled.push(Candidate { local: lf, sub_box: None, dist: c.length() });
+        }
+        self.stats.safety_net_faces += filled.len() as u32;
+        filled
+    }
+
+    fn untagged_patch_face(&self, g: u32) -> Option<usize> {
+        if g == NO_MATE || g == MANY_MATES {
+            return None;
+        }
+        self.patch.local_face(g).map(|l| l as usize).filter(|&l| self.level[l] < 0)
+    }
+
+    fn outer_vertex(&mut self, lv: u32) -> bool {
         if self.outer_vertex.len() != self.patch.verts.len() {
             self.outer_vertex = vec![None; self.patch.verts.len()];
         }
         if let Some(b) = self.outer_vertex[lv as usize] {
             return b;
         }
-        let v = self.patch.verts[lv as usize];
-        let b = self
-            .topo
-            .vertex_faces(v)
-            .iter()
-            .any(|&g| self.patch.local_face(g).is_none())
-            || self.topo.is_border_vertex(v);
+        let b = self.patch.is_outer_vertex(self.topo, self.patch.verts[lv as usize]);
         self.outer_vertex[lv as usize] = Some(b);
         b
-    }
-
-    /// Safety net (MT step 1 d): untagged patch components (by edges) that reach neither the
-    /// patch's outer frontier nor a mesh border are holes; fill them. With admission rule (b)
-    /// this never fires; `stats.safety_net_faces` counts it.
-    fn safety_net(&mut self, i: u32) -> Vec<Candidate> {
-        let n = self.patch.faces.len();
-        let mut comp = vec![u32::MAX; n];
-        let mut comps: Vec<(Vec<u32>, bool)> = Vec::new();
-        for start in 0..n {
-            if self.level[start] >= 0 || comp[start] != u32::MAX {
-                continue;
-            }
-            let id = comps.len() as u32;
-            let mut members = vec![start as u32];
-            comp[start] = id;
-            let mut head = 0;
-            let mut outer = false;
-            while head < members.len() {
-                let lf = members[head] as usize;
-                head += 1;
-                let corners: Vec<u32> = self.patch.face_corners(lf).to_vec();
-                for &lv in &corners {
-                    outer |= self.is_outer_vertex(lv);
-                }
-                let vs = self.topo.face(self.patch.faces[lf]);
-                let k = vs.len();
-                for j in 0..k {
-                    for g in self.topo.edge_faces(vs[j], vs[(j + 1) % k]) {
-                        if let Some(lg) = self.patch.local_face(g) {
-                            let lg = lg as usize;
-                            if self.level[lg] < 0 && comp[lg] == u32::MAX {
-                                comp[lg] = id;
-                                members.push(lg as u32);
-                            }
-                        }
-                    }
-                }
-            }
-            comps.push((members, outer));
-        }
-        if comps.is_empty() {
-            return Vec::new();
-        }
-        if !comps.iter().any(|c| c.1) {
-            let largest = (0..comps.len())
-                .max_by_key(|&c| (comps[c].0.len(), std::cmp::Reverse(c)))
-                .expect("non-empty");
-            comps[largest].1 = true;
-        }
-        let mut filled = Vec::new();
-        for (members, outer) in comps {
-            if outer {
-                continue;
-            }
-            for lf in members {
-                self.level[lf as usize] = i as i32;
-                let c = self.centroid(lf as usize);
-                filled.push(Candidate {
-                    local: lf,
-                    sub_box: None,
-                    dist: c.length(),
-                });
-            }
-        }
-        self.stats.safety_net_faces += filled.len() as u32;
-        filled
     }
 
     /// Sorting (3.3.2): faces of `b_d` by the projection of their centroid on `n_d`, `b_0`
@@ -537,21 +511,13 @@ impl<'a> Tagger<'a> {
         let mut order: Vec<u32> = keyed.into_iter().map(|k| k.2).collect();
         // A level that does not go all the way round (a border, or faces that earlier levels'
         // pass 2 already took) starts after its gap, so that it still walks counter-clockwise.
-        let angles: Vec<f64> = order
-            .iter()
-            .map(|&lf| self.centroid(lf as usize))
-            .map(|c| c.y.atan2(c.x))
-            .collect();
+        let angles: Vec<f64> =
+            order.iter().map(|&lf| self.centroid(lf as usize)).map(|c| c.y.atan2(c.x)).collect();
         if let Some(end) = widest_gap_end(&angles, MIN_GAP) {
-            let rel: Vec<f64> = angles
-                .iter()
-                .map(|a| (a - end).rem_euclid(std::f64::consts::TAU))
-                .collect();
+            let rel: Vec<f64> = angles.iter().map(|a| (a - end).rem_euclid(std::f64::consts::TAU)).collect();
             let n = rel.len();
             let drop = |k: usize| rel[k] - rel[(k + 1) % n];
-            let k = (0..n)
-                .max_by(|&a, &b| drop(a).total_cmp(&drop(b)).then(b.cmp(&a)))
-                .expect("n > 1");
+            let k = (0..n).max_by(|&a, &b| drop(a).total_cmp(&drop(b)).then(b.cmp(&a))).expect("n > 1");
             order.rotate_left((k + 1) % n);
         }
         order
@@ -565,17 +531,20 @@ impl<'a> Tagger<'a> {
             faces.extend(level.iter().map(|&lf| self.patch.faces[lf as usize]));
             level_offsets.push(faces.len() as u32);
         }
-        // Vertices of the region with their lowest level.
-        let mut vert_level: Vec<(u32, u32, u32)> = Vec::new(); // (global, local, level)
+        // Vertices of the region with their lowest level, in increasing global order.
+        let mut lowest = vec![u32::MAX; self.patch.verts.len()];
         for (l, level) in self.levels.iter().enumerate() {
             for &lf in level {
                 for &lv in self.patch.face_corners(lf as usize) {
-                    vert_level.push((self.patch.verts[lv as usize], lv, l as u32));
+                    lowest[lv as usize] = lowest[lv as usize].min(l as u32);
                 }
             }
         }
-        vert_level.sort_unstable();
-        vert_level.dedup_by_key(|e| e.0);
+        let mut vert_level: Vec<(u32, u32, u32)> = (0..lowest.len())
+            .filter(|&lv| lowest[lv] != u32::MAX)
+            .map(|lv| (self.patch.verts[lv], lv as u32, lowest[lv]))
+            .collect();
+        vert_level.sort_unstable_by_key(|e| e.0);
         let last = self.boxes.last().expect("B^0 exists");
         let uv_of = |q: DVec2| {
             let (s, t) = inverse_bilinear(last, q);
@@ -594,19 +563,18 @@ impl<'a> Tagger<'a> {
             anchors: self.anchors,
             vertices: vert_level.iter().map(|e| e.0).collect(),
             vertex_levels: vert_level.iter().map(|e| e.2).collect(),
-            vertex_chart: vert_level
-                .iter()
-                .map(|e| self.chart.uv[e.1 as usize])
-                .collect(),
-            vertex_uv: vert_level
-                .iter()
-                .map(|e| uv_of(self.chart.uv[e.1 as usize]))
-                .collect(),
+            vertex_chart: vert_level.iter().map(|e| self.chart.uv[e.1 as usize]).collect(),
+            vertex_uv: vert_level.iter().map(|e| uv_of(self.chart.uv[e.1 as usize])).collect(),
             seed_center: self.seed.center,
             seed_normal: self.seed.normal,
             stats,
         }
     }
+}
+
+/// A normal that does not point away from the seed's (degenerate elements count as facing).
+fn faces_up(n: DVec3, seed_normal: DVec3) -> bool {
+    n == DVec3::ZERO || n.dot(seed_normal) > 0.0
 }
 
 enum Admission {
@@ -631,9 +599,7 @@ fn widest_gap_end(angles: &[f64], min: f64) -> Option<f64> {
 /// The sector `d` (between the rays to corners `d` and `d + 1` of `inner`) that holds `x`.
 fn sector(inner: &Quad, x: DVec2) -> usize {
     let cross = |a: DVec2, b: DVec2| a.x * b.y - a.y * b.x;
-    (0..4)
-        .find(|&d| cross(inner.0[d], x) >= 0.0 && cross(inner.0[(d + 1) % 4], x) < 0.0)
-        .unwrap_or(0)
+    (0..4).find(|&d| cross(inner.0[d], x) >= 0.0 && cross(inner.0[(d + 1) % 4], x) < 0.0).unwrap_or(0)
 }
 
 /// `(s, t)` with `q = bilinear(quad, s, t)`, `p0 -> (0,0)`, `p1 -> (1,0)`, `p2 -> (1,1)`,
@@ -651,18 +617,10 @@ fn inverse_bilinear(quad: &Quad, q: DVec2) -> (f64, f64) {
     } else {
         let disc = (k1 * k1 - 4.0 * k0 * k2).max(0.0).sqrt();
         let (t1, t2) = ((-k1 - disc) / (2.0 * k2), (-k1 + disc) / (2.0 * k2));
-        if (t1 - 0.5).abs() <= (t2 - 0.5).abs() {
-            t1
-        } else {
-            t2
-        }
+        if (t1 - 0.5).abs() <= (t2 - 0.5).abs() { t1 } else { t2 }
     };
     let den = e + g * t;
-    let s = if den.x.abs() >= den.y.abs() {
-        (h.x - f.x * t) / den.x
-    } else {
-        (h.y - f.y * t) / den.y
-    };
+    let s = if den.x.abs() >= den.y.abs() { (h.x - f.x * t) / den.x } else { (h.y - f.y * t) / den.y };
     (if s.is_finite() { s } else { 0.0 }, t)
 }
 
@@ -672,21 +630,15 @@ mod tests {
 
     #[test]
     fn inverse_bilinear_maps_corners_and_centre() {
-        let q = Quad([
+        let q = Quad::new([
             DVec2::new(0.0, 0.0),
             DVec2::new(2.0, 0.2),
             DVec2::new(2.5, 1.8),
             DVec2::new(-0.3, 1.5),
         ]);
-        for (p, st) in
-            q.0.iter()
-                .zip([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)])
-        {
+        for (p, st) in q.0.iter().zip([(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]) {
             let (s, t) = inverse_bilinear(&q, *p);
-            assert!(
-                (s - st.0).abs() < 1e-9 && (t - st.1).abs() < 1e-9,
-                "{p}: {s} {t}"
-            );
+            assert!((s - st.0).abs() < 1e-9 && (t - st.1).abs() < 1e-9, "{p}: {s} {t}");
         }
         let mid = (q.0[0] + q.0[1] + q.0[2] + q.0[3]) / 4.0;
         let (s, t) = inverse_bilinear(&q, mid);

@@ -25,8 +25,8 @@ pub struct Topology {
     vertex_faces: Vec<u32>,
 }
 
-/// Faces per parallel chunk when counting and filling the CSR arrays.
-const CHUNK: usize = 1 << 16;
+/// Fewest faces per parallel chunk when counting and filling the CSR arrays.
+const MIN_CHUNK: usize = 1 << 15;
 
 impl Topology {
     /// Validates a polygon mesh and builds its adjacency. O(n), parallel.
@@ -43,24 +43,13 @@ impl Topology {
         validate_faces(positions.len(), &face_offsets, &face_vertices)?;
         let (vertex_face_offsets, vertex_faces) =
             build_vertex_faces(positions.len(), &face_offsets, &face_vertices);
-        Ok(Topology {
-            positions,
-            face_offsets,
-            face_vertices,
-            vertex_face_offsets,
-            vertex_faces,
-        })
+        Ok(Topology { positions, face_offsets, face_vertices, vertex_face_offsets, vertex_faces })
     }
 
     /// Same as [`Topology::new`] for a triangle mesh given as `(a, b, c)` rows.
-    pub fn from_triangles(
-        positions: Vec<DVec3>,
-        triangles: &[[u32; 3]],
-    ) -> Result<Self, MeshError> {
-        let n =
-            u32::try_from(triangles.len().saturating_mul(3)).map_err(|_| MeshError::TooLarge {
-                what: "face corners",
-            })?;
+    pub fn from_triangles(positions: Vec<DVec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
+        let n = u32::try_from(triangles.len().saturating_mul(3))
+            .map_err(|_| MeshError::TooLarge { what: "face corners" })?;
         let offsets: Vec<u32> = (0..=n).step_by(3).collect();
         let corners: Vec<u32> = triangles.iter().flatten().copied().collect();
         Topology::new(positions, offsets, corners)
@@ -89,8 +78,7 @@ impl Topology {
     #[inline]
     pub fn vertex_faces(&self, v: u32) -> &[u32] {
         let v = v as usize;
-        &self.vertex_faces
-            [self.vertex_face_offsets[v] as usize..self.vertex_face_offsets[v + 1] as usize]
+        &self.vertex_faces[self.vertex_face_offsets[v] as usize..self.vertex_face_offsets[v + 1] as usize]
     }
 
     /// The flat CSR arrays `(vertex_face_offsets, vertex_faces)`.
@@ -116,10 +104,7 @@ impl Topology {
 
     /// The faces that have the edge `a - b`, in increasing order. O(degree of `a`).
     pub fn edge_faces(&self, a: u32, b: u32) -> impl Iterator<Item = u32> + '_ {
-        self.vertex_faces(a)
-            .iter()
-            .copied()
-            .filter(move |&f| self.face_has_edge(f, a, b))
+        self.vertex_faces(a).iter().copied().filter(move |&f| self.face_has_edge(f, a, b))
     }
 
     /// Whether `a - b` is an edge with exactly one face (a mesh border). O(degree of `a`).
@@ -132,10 +117,7 @@ impl Topology {
         self.vertex_faces(v).iter().any(|&f| {
             let vs = self.face(f);
             let k = vs.len();
-            let j = vs
-                .iter()
-                .position(|&x| x == v)
-                .expect("CSR lists faces that hold v");
+            let j = vs.iter().position(|&x| x == v).expect("CSR lists faces that hold v");
             self.is_border_edge(v, vs[(j + 1) % k]) || self.is_border_edge(v, vs[(j + k - 1) % k])
         })
     }
@@ -173,11 +155,7 @@ impl Topology {
     /// Area-weighted unit normal at vertex `v` (zero if every face around it is degenerate).
     /// O(degree · face size).
     pub fn vertex_normal(&self, v: u32) -> DVec3 {
-        self.vertex_faces(v)
-            .iter()
-            .map(|&f| self.face_area_normal(f))
-            .sum::<DVec3>()
-            .normalize_or_zero()
+        self.vertex_faces(v).iter().map(|&f| self.face_area_normal(f)).sum::<DVec3>().normalize_or_zero()
     }
 }
 
@@ -248,46 +226,27 @@ fn validate_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> Resu
         return bad(format!("offsets decrease at face {f}: {s} then {e}"));
     }
     if e as usize > corners.len() {
-        return bad(format!(
-            "offset {e} of face {f} is past the {} corners",
-            corners.len()
-        ));
+        return bad(format!("offset {e} of face {f} is past the {} corners", corners.len()));
     }
     if e - s < 3 {
-        return Err(MeshError::FaceTooSmall {
-            face,
-            corners: e - s,
-        });
+        return Err(MeshError::FaceTooSmall { face, corners: e - s });
     }
     let vs = &corners[s as usize..e as usize];
     if let Some(&v) = vs.iter().find(|&&v| v >= nv) {
-        return Err(MeshError::IndexOutOfRange {
-            face,
-            vertex: v as u64,
-            num_vertices: nv,
-        });
+        return Err(MeshError::IndexOutOfRange { face, vertex: v as u64, num_vertices: nv });
     }
-    let j = (0..vs.len())
-        .find(|&j| vs[j + 1..].contains(&vs[j]))
-        .expect("found above");
-    Err(MeshError::RepeatedVertex {
-        face,
-        vertex: vs[j],
-    })
+    let j = (0..vs.len()).find(|&j| vs[j + 1..].contains(&vs[j])).expect("found above");
+    Err(MeshError::RepeatedVertex { face, vertex: vs[j] })
 }
 
 /// Counting sort of (vertex, face) pairs by vertex, in parallel chunks of faces. The result is
 /// the same as the serial one: within a vertex, faces come in increasing order.
-fn build_vertex_faces(
-    num_vertices: usize,
-    offsets: &[u32],
-    corners: &[u32],
-) -> (Vec<u32>, Vec<u32>) {
+fn build_vertex_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> (Vec<u32>, Vec<u32>) {
     let num_faces = offsets.len() - 1;
-    let chunks: Vec<(usize, usize)> = (0..num_faces)
-        .step_by(CHUNK)
-        .map(|s| (s, (s + CHUNK).min(num_faces)))
-        .collect();
+    // One chunk per thread (each needs a counter per vertex), at least MIN_CHUNK faces each.
+    let per = num_faces.div_ceil(rayon::current_num_threads().max(1)).max(MIN_CHUNK);
+    let chunks: Vec<(usize, usize)> =
+        (0..num_faces).step_by(per).map(|s| (s, (s + per).min(num_faces))).collect();
     let corners_of = |(s, e): (usize, usize)| &corners[offsets[s] as usize..offsets[e] as usize];
     // Count per chunk, then turn counts into each chunk's write cursor per vertex.
     let mut counts: Vec<Vec<u32>> = chunks
@@ -315,21 +274,18 @@ fn build_vertex_faces(
     // Each chunk writes to disjoint slots (its own cursor ranges); share the buffer through
     // atomics-free raw slots by splitting work per chunk sequentially within the chunk.
     let slots = SharedSlots(vertex_faces.as_mut_ptr());
-    chunks
-        .par_iter()
-        .zip(counts.par_iter_mut())
-        .for_each(|(&(s, e), cursor)| {
-            let slots = &slots;
-            for f in s..e {
-                for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
-                    let at = &mut cursor[v as usize];
-                    // SAFETY: cursor ranges of different chunks are disjoint by construction of
-                    // the prefix sums above, and each slot is written once.
-                    unsafe { slots.write(*at as usize, f as u32) };
-                    *at += 1;
-                }
+    chunks.par_iter().zip(counts.par_iter_mut()).for_each(|(&(s, e), cursor)| {
+        let slots = &slots;
+        for f in s..e {
+            for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
+                let at = &mut cursor[v as usize];
+                // SAFETY: cursor ranges of different chunks are disjoint by construction of
+                // the prefix sums above, and each slot is written once.
+                unsafe { slots.write(*at as usize, f as u32) };
+                *at += 1;
             }
-        });
+        }
+    });
     (vertex_offsets, vertex_faces)
 }
 
@@ -384,7 +340,7 @@ mod tests {
                 tris.push([a, a + n as u32 + 2, a + n as u32 + 1]);
             }
         }
-        assert!(tris.len() > CHUNK);
+        assert!(tris.len() > 2 * MIN_CHUNK);
         let t = Topology::from_triangles(p, &tris).unwrap();
         let mut serial: Vec<Vec<u32>> = vec![Vec::new(); t.num_vertices()];
         for (f, tri) in tris.iter().enumerate() {
@@ -401,40 +357,15 @@ mod tests {
     fn rejects_bad_input_with_a_message_naming_it() {
         let p = || vec![DVec3::ZERO, DVec3::X, DVec3::Y];
         let e = Topology::new(p(), vec![0, 3], vec![0, 1, 5]).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                MeshError::IndexOutOfRange {
-                    face: 0,
-                    vertex: 5,
-                    ..
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, MeshError::IndexOutOfRange { face: 0, vertex: 5, .. }), "{e}");
         let e = Topology::new(p(), vec![0, 2], vec![0, 1]).unwrap_err();
-        assert!(
-            matches!(
-                e,
-                MeshError::FaceTooSmall {
-                    face: 0,
-                    corners: 2
-                }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, MeshError::FaceTooSmall { face: 0, corners: 2 }), "{e}");
         let e = Topology::new(p(), vec![1, 3], vec![0, 1, 2]).unwrap_err();
         assert!(e.to_string().contains("first offset"), "{e}");
         let e = Topology::new(p(), vec![0, 3, 2], vec![0, 1, 2]).unwrap_err();
-        assert!(
-            e.to_string().contains("last offset") || e.to_string().contains("decrease"),
-            "{e}"
-        );
+        assert!(e.to_string().contains("last offset") || e.to_string().contains("decrease"), "{e}");
         let e = Topology::new(p(), vec![0, 3], vec![0, 1, 1]).unwrap_err();
-        assert!(
-            matches!(e, MeshError::RepeatedVertex { face: 0, vertex: 1 }),
-            "{e}"
-        );
+        assert!(matches!(e, MeshError::RepeatedVertex { face: 0, vertex: 1 }), "{e}");
         let mut q = p();
         q[1].y = f64::NAN;
         let e = Topology::new(q, vec![0, 3], vec![0, 1, 2]).unwrap_err();
@@ -443,10 +374,7 @@ mod tests {
             Topology::new(vec![], vec![0], vec![]).unwrap_err(),
             MeshError::Empty { what: "vertices" }
         );
-        assert_eq!(
-            Topology::new(p(), vec![0], vec![]).unwrap_err(),
-            MeshError::Empty { what: "faces" }
-        );
+        assert_eq!(Topology::new(p(), vec![0], vec![]).unwrap_err(), MeshError::Empty { what: "faces" });
     }
 
     #[test]

@@ -37,25 +37,12 @@ fn check_tags(
     let topo = mesh.topology();
     for _ in 0..trials {
         let face = rng.below(topo.num_faces()) as u32;
-        let tag = topo
-            .tag(face, levels, &opts)
-            .map_err(|e| TestCaseError::fail(e.to_string()))?;
+        let tag = topo.tag(face, levels, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;
         if let Err(e) = tag.check(&topo) {
-            return Err(TestCaseError::fail(format!(
-                "face {face}, {levels} levels, {opts:?}: {e}"
-            )));
+            return Err(TestCaseError::fail(format!("face {face}, {levels} levels, {opts:?}: {e}")));
         }
-        prop_assert_eq!(
-            tag.stats.safety_net_faces,
-            0,
-            "safety net fired at face {}",
-            face
-        );
-        prop_assert_eq!(
-            &tag,
-            &topo.tag(face, levels, &opts).unwrap(),
-            "not deterministic"
-        );
+        prop_assert_eq!(tag.stats.safety_net_faces, 0, "safety net fired at face {}", face);
+        prop_assert_eq!(&tag, &topo.tag(face, levels, &opts).unwrap(), "not deterministic");
     }
     Ok(())
 }
@@ -146,12 +133,8 @@ fn a_small_closed_component_is_used_up_cleanly() {
     let topo = sphere.topology();
     for face in 0..topo.num_faces() as u32 {
         let tag = topo.tag(face, 30, &TagOptions::default()).unwrap();
-        tag.check(&topo)
-            .unwrap_or_else(|e| panic!("face {face}: {e}"));
-        assert!(
-            tag.hit_boundary,
-            "face {face}: growth stopped but hit_boundary is false"
-        );
+        tag.check(&topo).unwrap_or_else(|e| panic!("face {face}: {e}"));
+        assert!(tag.hit_boundary, "face {face}: growth stopped but hit_boundary is false");
         assert!(tag.levels_reached < 30);
     }
 }
@@ -161,10 +144,7 @@ fn growth_stops_at_a_border_and_says_so() {
     let n = 20;
     let topo = common::regular_grid(n).topology();
     let corner = common::grid_face(n, 1, 1);
-    let opts = TagOptions {
-        shape: Shape::Seed,
-        ..Default::default()
-    };
+    let opts = TagOptions { shape: Shape::Seed, ..Default::default() };
     let tag = topo.tag(corner, 6, &opts).unwrap();
     tag.check(&topo).unwrap();
     assert!(tag.hit_boundary);
@@ -182,21 +162,13 @@ fn the_cost_follows_the_region_not_the_mesh() {
     let (ts, tb) = (small.topology(), big.topology());
     for opts in [
         TagOptions::default(),
-        TagOptions {
-            shape: Shape::Seed,
-            chart: ChartKind::Planar,
-            ..Default::default()
-        },
+        TagOptions { shape: Shape::Seed, chart: ChartKind::Planar, ..Default::default() },
     ] {
         let a = ts.tag(common::grid_face(41, 20, 20), 8, &opts).unwrap();
         let b = tb.tag(common::grid_face(401, 200, 200), 8, &opts).unwrap();
         assert_eq!(a.stats.patch_faces, b.stats.patch_faces);
         assert_eq!(a.faces.len(), b.faces.len());
-        assert!(
-            b.stats.patch_faces < 2000,
-            "patch of {} faces",
-            b.stats.patch_faces
-        );
+        assert!(b.stats.patch_faces < 2000, "patch of {} faces", b.stats.patch_faces);
     }
 }
 
@@ -204,24 +176,13 @@ fn the_cost_follows_the_region_not_the_mesh() {
 fn faithful_mode_leaves_holes_where_robust_does_not() {
     // ALGORITHM.md: a literal reading gives non-disks on irregular meshes most of the time.
     let mut rng = Rng(7);
-    let mesh = jittered_grid(40, 0.8, &mut rng, |x, y| {
-        2.0 * (0.3 * x).sin() * (0.25 * y).cos()
-    });
+    let mesh = jittered_grid(40, 0.8, &mut rng, |x, y| 2.0 * (0.3 * x).sin() * (0.25 * y).cos());
     let topo: Topology = mesh.topology();
     let (mut faithful_bad, mut robust_bad) = (0, 0);
     for k in 0..40 {
         let face = (k * 97 % topo.num_faces()) as u32;
         for mode in [Mode::Faithful, Mode::Robust] {
-            let tag = topo
-                .tag(
-                    face,
-                    6,
-                    &TagOptions {
-                        mode,
-                        ..Default::default()
-                    },
-                )
-                .unwrap();
+            let tag = topo.tag(face, 6, &TagOptions { mode, ..Default::default() }).unwrap();
             let bad = tag.check(&topo).is_err();
             match mode {
                 Mode::Faithful => faithful_bad += usize::from(bad),
@@ -231,8 +192,5 @@ fn faithful_mode_leaves_holes_where_robust_does_not() {
     }
     println!("faithful failures {faithful_bad}/40, robust {robust_bad}/40");
     assert_eq!(robust_bad, 0);
-    assert!(
-        faithful_bad > 0,
-        "faithful mode kept every promise: the comparison shows nothing"
-    );
+    assert!(faithful_bad > 0, "faithful mode kept every promise: the comparison shows nothing");
 }

@@ -19,38 +19,16 @@ fn run(name: &str) {
     for trial in 0..SEEDS {
         let face = rng.below(topo.num_faces()) as u32;
         let levels = 1 + rng.below(LEVELS as usize) as u32;
-        let chart = if trial % 2 == 0 {
-            ChartKind::Exp
-        } else {
-            ChartKind::Planar
-        };
-        let shape = if trial % 4 < 2 {
-            Shape::Square
-        } else {
-            Shape::Seed
-        };
-        let robust = TagOptions {
-            chart,
-            shape,
-            ..Default::default()
-        };
+        let chart = if trial % 2 == 0 { ChartKind::Exp } else { ChartKind::Planar };
+        let shape = if trial % 4 < 2 { Shape::Square } else { Shape::Seed };
+        let robust = TagOptions { chart, shape, ..Default::default() };
         let tag = topo.tag(face, levels, &robust).unwrap();
         if let Err(e) = tag.check(&topo) {
-            robust_fail.push(format!(
-                "face {face} levels {levels} {chart:?} {shape:?}: {e}"
-            ));
+            robust_fail.push(format!("face {face} levels {levels} {chart:?} {shape:?}: {e}"));
         }
         safety += tag.stats.safety_net_faces;
-        let faithful = TagOptions {
-            mode: Mode::Faithful,
-            ..robust
-        };
-        if topo
-            .tag(face, levels, &faithful)
-            .unwrap()
-            .check(&topo)
-            .is_err()
-        {
+        let faithful = TagOptions { mode: Mode::Faithful, ..robust };
+        if topo.tag(face, levels, &faithful).unwrap().check(&topo).is_err() {
             faithful_fail += 1;
         }
     }

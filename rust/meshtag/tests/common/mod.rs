@@ -35,11 +35,7 @@ pub struct Mesh {
 
 impl Mesh {
     pub fn new() -> Mesh {
-        Mesh {
-            positions: Vec::new(),
-            offsets: vec![0],
-            corners: Vec::new(),
-        }
+        Mesh { positions: Vec::new(), offsets: vec![0], corners: Vec::new() }
     }
     pub fn push_face(&mut self, vs: &[u32]) {
         self.corners.extend_from_slice(vs);
@@ -49,20 +45,14 @@ impl Mesh {
         self.offsets.len() - 1
     }
     pub fn topology(&self) -> Topology {
-        Topology::new(
-            self.positions.clone(),
-            self.offsets.clone(),
-            self.corners.clone(),
-        )
-        .expect("valid mesh")
+        Topology::new(self.positions.clone(), self.offsets.clone(), self.corners.clone()).expect("valid mesh")
     }
     /// Appends another mesh as a separate component.
     pub fn append(&mut self, other: &Mesh) {
         let base = self.positions.len() as u32;
         self.positions.extend_from_slice(&other.positions);
         for f in 0..other.num_faces() {
-            let vs: Vec<u32> = other.corners
-                [other.offsets[f] as usize..other.offsets[f + 1] as usize]
+            let vs: Vec<u32> = other.corners[other.offsets[f] as usize..other.offsets[f + 1] as usize]
                 .iter()
                 .map(|v| v + base)
                 .collect();
@@ -132,9 +122,7 @@ pub fn quad_grid(n: usize, mut pos: impl FnMut(usize, usize) -> DVec3) -> Mesh {
 
 /// Path of a mesh in the shared folder, `../shared/meshes/NAME` from the project root.
 pub fn shared_mesh_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/meshes")
-        .join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/meshes").join(name)
 }
 
 /// Reads the `v` and `f` lines of an OBJ file (faces may be `a/b/c`; 1-based or negative).
@@ -153,12 +141,7 @@ pub fn load_obj(name: &str) -> Mesh {
                 let n = m.positions.len() as i64;
                 let vs: Vec<u32> = it
                     .map(|tok| {
-                        let i: i64 = tok
-                            .split('/')
-                            .next()
-                            .expect("index")
-                            .parse()
-                            .expect("integer");
+                        let i: i64 = tok.split('/').next().expect("index").parse().expect("integer");
                         (if i < 0 { n + i } else { i - 1 }) as u32
                     })
                     .collect();
@@ -171,12 +154,7 @@ pub fn load_obj(name: &str) -> Mesh {
 }
 
 /// A jittered `n x n` grid with random diagonals, optionally lifted by a height field.
-pub fn jittered_grid(
-    n: usize,
-    jitter: f64,
-    rng: &mut Rng,
-    height: impl Fn(f64, f64) -> f64,
-) -> Mesh {
+pub fn jittered_grid(n: usize, jitter: f64, rng: &mut Rng, height: impl Fn(f64, f64) -> f64) -> Mesh {
     let mut offsets = Vec::new();
     for _ in 0..(n + 1) * (n + 1) {
         offsets.push((rng.f64() - 0.5, rng.f64() - 0.5));
@@ -187,11 +165,7 @@ pub fn jittered_grid(
         |i, j| diags[j * n + i],
         |i, j| {
             let interior = i > 0 && j > 0 && i < n && j < n;
-            let (dx, dy) = if interior {
-                offsets[j * (n + 1) + i]
-            } else {
-                (0.0, 0.0)
-            };
+            let (dx, dy) = if interior { offsets[j * (n + 1) + i] } else { (0.0, 0.0) };
             let (x, y) = (i as f64 + jitter * dx, j as f64 + jitter * dy);
             DVec3::new(x, y, height(x, y))
         },
@@ -203,8 +177,7 @@ pub fn delaunay(count: usize, size: f64, rng: &mut Rng) -> Mesh {
     use spade::{DelaunayTriangulation, Point2, Triangulation};
     let mut t = DelaunayTriangulation::<Point2<f64>>::new();
     for _ in 0..count {
-        t.insert(Point2::new(rng.f64() * size, rng.f64() * size))
-            .expect("finite point");
+        t.insert(Point2::new(rng.f64() * size, rng.f64() * size)).expect("finite point");
     }
     let mut m = Mesh::new();
     for v in t.vertices() {
@@ -223,10 +196,7 @@ pub fn delaunay(count: usize, size: f64, rng: &mut Rng) -> Mesh {
 pub fn mixed_polygons(n: usize, rng: &mut Rng) -> Mesh {
     let grid = quad_grid(n, |i, j| DVec3::new(i as f64, j as f64, 0.0));
     let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
-    let mut m = Mesh {
-        positions: grid.positions.clone(),
-        ..Mesh::new()
-    };
+    let mut m = Mesh { positions: grid.positions.clone(), ..Mesh::new() };
     let mut j = 0;
     while j < n {
         let mut i = 0;
@@ -261,10 +231,7 @@ pub fn mixed_polygons(n: usize, rng: &mut Rng) -> Mesh {
 
 /// Removes the faces `drop` says to (holes and ragged borders).
 pub fn without_faces(m: &Mesh, mut drop: impl FnMut(usize) -> bool) -> Mesh {
-    let mut out = Mesh {
-        positions: m.positions.clone(),
-        ..Mesh::new()
-    };
+    let mut out = Mesh { positions: m.positions.clone(), ..Mesh::new() };
     for f in 0..m.num_faces() {
         if !drop(f) {
             out.push_face(m.face(f));
@@ -281,8 +248,7 @@ pub fn uv_sphere(rings: usize, segments: usize, radius: f64) -> Mesh {
         let phi = std::f64::consts::PI * r as f64 / rings as f64;
         for s in 0..segments {
             let th = std::f64::consts::TAU * s as f64 / segments as f64;
-            m.positions
-                .push(radius * DVec3::new(phi.sin() * th.cos(), phi.sin() * th.sin(), -phi.cos()));
+            m.positions.push(radius * DVec3::new(phi.sin() * th.cos(), phi.sin() * th.sin(), -phi.cos()));
         }
     }
     m.positions.push(DVec3::new(0.0, 0.0, radius));
