@@ -40,9 +40,8 @@ impl Topology {
         face_vertices: Vec<u32>,
     ) -> Result<Self, MeshError> {
         validate_positions(&positions)?;
-        validate_faces(positions.len(), &face_offsets, &face_vertices)?;
         let (vertex_face_offsets, vertex_faces) =
-            build_vertex_faces(positions.len(), &face_offsets, &face_vertices);
+            build_vertex_faces(positions.len(), &face_offsets, &face_vertices)?;
         Ok(Topology { positions, face_offsets, face_vertices, vertex_face_offsets, vertex_faces })
     }
 
@@ -185,7 +184,8 @@ fn validate_positions(positions: &[DVec3]) -> Result<(), MeshError> {
     }
 }
 
-fn validate_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> Result<(), MeshError> {
+/// Checks the offset array's ends; the per-face checks run inside [`build_vertex_faces`].
+fn validate_offsets(offsets: &[u32], corners: &[u32]) -> Result<(), MeshError> {
     let bad = |reason: String| Err(MeshError::InvalidOffsets { reason });
     if offsets.len() < 2 {
         return if corners.is_empty() {
@@ -208,57 +208,80 @@ fn validate_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> Resu
             corners.len()
         ));
     }
-    let num_faces = offsets.len() - 1;
-    let nv = num_vertices as u32;
-    // One parallel pass; the first failing face (lowest index) is the one reported.
-    let first_bad = (0..num_faces).into_par_iter().find_first(|&f| {
-        let (s, e) = (offsets[f], offsets[f + 1]);
-        if e < s.saturating_add(3) || e as usize > corners.len() {
-            return true;
-        }
-        let vs = &corners[s as usize..e as usize];
-        vs.iter().any(|&v| v >= nv) || vs.iter().enumerate().any(|(j, v)| vs[j + 1..].contains(v))
-    });
-    let Some(f) = first_bad else { return Ok(()) };
+    Ok(())
+}
+
+/// Whether face `f` is well formed: increasing offsets within the corner array, at least three
+/// distinct vertices, all in range.
+#[inline]
+fn face_is_valid(f: usize, num_vertices: u32, offsets: &[u32], corners: &[u32]) -> bool {
+    let (s, e) = (offsets[f], offsets[f + 1]);
+    if e < s.saturating_add(3) || e as usize > corners.len() {
+        return false;
+    }
+    let vs = &corners[s as usize..e as usize];
+    vs.iter().enumerate().all(|(j, &v)| v < num_vertices && !vs[..j].contains(&v))
+}
+
+/// The error that describes invalid face `f`.
+fn face_error(f: usize, num_vertices: u32, offsets: &[u32], corners: &[u32]) -> MeshError {
     let (s, e) = (offsets[f], offsets[f + 1]);
     let face = f as u32;
     if e < s {
-        return bad(format!("offsets decrease at face {f}: {s} then {e}"));
+        return MeshError::InvalidOffsets { reason: format!("offsets decrease at face {f}: {s} then {e}") };
     }
     if e as usize > corners.len() {
-        return bad(format!("offset {e} of face {f} is past the {} corners", corners.len()));
+        return MeshError::InvalidOffsets {
+            reason: format!("offset {e} of face {f} is past the {} corners", corners.len()),
+        };
     }
     if e - s < 3 {
-        return Err(MeshError::FaceTooSmall { face, corners: e - s });
+        return MeshError::FaceTooSmall { face, corners: e - s };
     }
     let vs = &corners[s as usize..e as usize];
-    if let Some(&v) = vs.iter().find(|&&v| v >= nv) {
-        return Err(MeshError::IndexOutOfRange { face, vertex: v as u64, num_vertices: nv });
+    if let Some(&v) = vs.iter().find(|&&v| v >= num_vertices) {
+        return MeshError::IndexOutOfRange { face, vertex: v as u64, num_vertices };
     }
-    let j = (0..vs.len()).find(|&j| vs[j + 1..].contains(&vs[j])).expect("found above");
-    Err(MeshError::RepeatedVertex { face, vertex: vs[j] })
+    let j = (0..vs.len()).find(|&j| vs[j + 1..].contains(&vs[j])).expect("the face is invalid");
+    MeshError::RepeatedVertex { face, vertex: vs[j] }
 }
 
-/// Counting sort of (vertex, face) pairs by vertex, in parallel chunks of faces. The result is
-/// the same as the serial one: within a vertex, faces come in increasing order.
-fn build_vertex_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> (Vec<u32>, Vec<u32>) {
+/// Validates every face and builds the vertex -> face CSR: a counting sort of (vertex, face)
+/// pairs by vertex, in parallel chunks of faces (validation fused into the counting pass, so
+/// the corners are read twice in all, not three times). The result is the same as the serial
+/// one: within a vertex, faces come in increasing order; the error is the lowest bad face's.
+fn build_vertex_faces(
+    num_vertices: usize,
+    offsets: &[u32],
+    corners: &[u32],
+) -> Result<(Vec<u32>, Vec<u32>), MeshError> {
+    validate_offsets(offsets, corners)?;
     let num_faces = offsets.len() - 1;
+    let nv = num_vertices as u32;
     // One chunk per thread (each needs a counter per vertex), at least MIN_CHUNK faces each.
     let per = num_faces.div_ceil(rayon::current_num_threads().max(1)).max(MIN_CHUNK);
     let chunks: Vec<(usize, usize)> =
         (0..num_faces).step_by(per).map(|s| (s, (s + per).min(num_faces))).collect();
-    let corners_of = |(s, e): (usize, usize)| &corners[offsets[s] as usize..offsets[e] as usize];
-    // Count per chunk, then turn counts into each chunk's write cursor per vertex.
-    let mut counts: Vec<Vec<u32>> = chunks
+    let counted: Vec<Result<Vec<u32>, usize>> = chunks
         .par_iter()
-        .map(|&c| {
+        .map(|&(s, e)| {
             let mut count = vec![0u32; num_vertices];
-            for &v in corners_of(c) {
-                count[v as usize] += 1;
+            for f in s..e {
+                if !face_is_valid(f, nv, offsets, corners) {
+                    return Err(f);
+                }
+                for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
+                    count[v as usize] += 1;
+                }
             }
-            count
+            Ok(count)
         })
         .collect();
+    let mut counts = Vec::with_capacity(counted.len());
+    for c in counted {
+        counts.push(c.map_err(|f| face_error(f, nv, offsets, corners))?);
+    }
+    // Turn counts into each chunk's write cursor per vertex.
     let mut vertex_offsets = vec![0u32; num_vertices + 1];
     let mut total = 0u32;
     for v in 0..num_vertices {
@@ -271,8 +294,6 @@ fn build_vertex_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> 
     }
     vertex_offsets[num_vertices] = total;
     let mut vertex_faces = vec![0u32; total as usize];
-    // Each chunk writes to disjoint slots (its own cursor ranges); share the buffer through
-    // atomics-free raw slots by splitting work per chunk sequentially within the chunk.
     let slots = SharedSlots(vertex_faces.as_mut_ptr());
     chunks.par_iter().zip(counts.par_iter_mut()).for_each(|(&(s, e), cursor)| {
         let slots = &slots;
@@ -286,7 +307,7 @@ fn build_vertex_faces(num_vertices: usize, offsets: &[u32], corners: &[u32]) -> 
             }
         }
     });
-    (vertex_offsets, vertex_faces)
+    Ok((vertex_offsets, vertex_faces))
 }
 
 struct SharedSlots(*mut u32);
