@@ -234,6 +234,78 @@ fn transport(frame: Frame, normal: DVec3) -> Frame {
 mod tests {
     use super::*;
 
+    /// Mean relative errors `(radius, position)` of the chart against the sphere's exact
+    /// logarithmic map at the seed centre, on an irregular triangulation of a sphere cap, with
+    /// and without upwind averaging (ALGORITHM.md asks for this measurement).
+    fn sphere_cap_error(upwind: bool) -> (f64, f64) {
+        use crate::seed::seed_quad;
+        let (n, radius) = (40usize, 2.0);
+        let mut state = 12345u64;
+        let mut rand = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut positions = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let jit = if i > 0 && j > 0 && i < n && j < n { 0.35 } else { 0.0 };
+                let u = (i as f64 + jit * (rand() - 0.5)) / n as f64 * 2.0 - 1.0;
+                let v = (j as f64 + jit * (rand() - 0.5)) / n as f64 * 2.0 - 1.0;
+                positions.push(DVec3::new(u, v, 0.9).normalize() * radius);
+            }
+        }
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut tris = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                if rand() < 0.5 {
+                    tris.extend([[a, b, c], [a, c, d]]);
+                } else {
+                    tris.extend([[a, b, d], [b, c, d]]);
+                }
+            }
+        }
+        let topo = Topology::from_triangles(positions, &tris).unwrap();
+        let face = (2 * (n / 2 * n + n / 2)) as u32;
+        let seed = seed_quad(&topo, face);
+        let mut patch = Patch::new(&topo, &seed.level0);
+        let mut chart = Chart::new(ChartKind::Exp, &seed, &topo, &patch);
+        chart.upwind = upwind;
+        while !patch.exhausted {
+            let first = patch.grow(&topo, |_| true);
+            chart.extend(&topo, &patch, first);
+        }
+        // The exact logarithmic map of the sphere at the seed centre, in the seed frame.
+        let centre = seed.center.normalize();
+        let (e1, e2) = tangent_frame(centre, &[seed.e1]);
+        let (mut radial, mut full, mut count) = (0.0, 0.0, 0);
+        for (lv, &v) in patch.verts.iter().enumerate() {
+            let p = topo.position(v).normalize();
+            let geodesic = radius * centre.angle_between(p);
+            if geodesic > 0.2 {
+                let t = (p - centre * centre.dot(p)).normalize();
+                let exact = DVec2::new(t.dot(e1), t.dot(e2)) * geodesic;
+                radial += (chart.uv[lv].length() - geodesic).abs() / geodesic;
+                full += (chart.uv[lv] - exact).length() / geodesic;
+                count += 1;
+            }
+        }
+        (radial / count as f64, full / count as f64)
+    }
+
+    #[test]
+    fn upwind_averaging_measures_closer_to_the_exact_log_map_than_one_parent() {
+        let (single, upwind) = (sphere_cap_error(false), sphere_cap_error(true));
+        println!(
+            "sphere cap, mean relative error: radius single {:.4} upwind {:.4}; \
+             position (exact log map) single {:.4} upwind {:.4}",
+            single.0, upwind.0, single.1, upwind.1
+        );
+        assert!(upwind.1 < single.1, "upwind {upwind:?} vs single parent {single:?}");
+        assert!(upwind.1 < 0.02 && upwind.0 < 0.02, "upwind error {upwind:?}");
+    }
+
     #[test]
     fn transport_keeps_a_right_handed_orthonormal_frame() {
         let f = [DVec3::X, DVec3::Y, DVec3::Z];
