@@ -277,6 +277,12 @@ impl Quad {
         self.is_strictly_convex(tol) && inner.0.iter().all(|&c| self.strictly_contains(c, tol))
     }
 
+    /// The largest interior angle (radians); near pi for a quad that is almost a triangle.
+    pub fn max_corner_angle(&self) -> f64 {
+        let c = &self.0;
+        (0..4).map(|d| (c[(d + 3) % 4] - c[d]).angle_to(c[(d + 1) % 4] - c[d]).abs()).fold(0.0, f64::max)
+    }
+
     /// Mean of the corners.
     pub fn centroid(&self) -> DVec2 {
         self.0.iter().sum::<DVec2>() / 4.0
@@ -345,12 +351,14 @@ pub(crate) fn candidates(prev: &Quad, v: &[DVec2; 4], tol: f64) -> Quad {
 
 /// Snaps each candidate corner to the nearest patch vertex within `radius[d]` that lies
 /// strictly outside `prev` and keeps the box convex and around `prev` (ML step 2); otherwise
-/// the corner stays virtual. Returns local vertex ids (or `None`) and the box. O(patch).
+/// the corner stays virtual. `open` lists the local vertices that may still qualify (those not
+/// inside `prev`). Returns local vertex ids (or `None`) and the box. O(open).
 pub(crate) fn snap_anchors(
     prev: &Quad,
     cand: &Quad,
     radius: &[f64; 4],
     chart: &Chart,
+    open: &[u32],
     usable: impl Fn(usize) -> bool,
     tol: f64,
 ) -> ([Option<u32>; 4], Quad) {
@@ -358,7 +366,9 @@ pub(crate) fn snap_anchors(
     let mut chosen = [None; 4];
     for d in 0..4 {
         let target = cand.0[d];
-        let mut near: Vec<(f64, usize)> = (0..chart.uv.len())
+        let mut near: Vec<(f64, usize)> = open
+            .iter()
+            .map(|&u| u as usize)
             .filter(|&u| usable(u))
             .map(|u| (chart.uv[u].distance(target), u))
             .filter(|&(dist, u)| dist <= radius[d] && !prev.contains(chart.uv[u], tol))

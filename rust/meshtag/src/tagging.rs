@@ -10,6 +10,8 @@ use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tag
 
 /// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
 const REL_TOL: f64 = 1e-9;
+/// The largest interior angle a seed quad may have for `Shape::Seed` (160 degrees).
+const MAX_SEED_CORNER_ANGLE: f64 = 160.0 * std::f64::consts::PI / 180.0;
 /// Snap radius of an anchor, as a fraction of its anchor vector's length.
 const SNAP_FRACTION: f64 = 1.0 / 3.0;
 /// An angular gap wider than this (a quarter turn) means a level does not go round.
@@ -55,6 +57,10 @@ struct Tagger<'a> {
     level: Vec<i32>,
     /// Per local vertex: on the patch's outer frontier or on a mesh border (cached).
     outer_vertex: Vec<Option<bool>>,
+    /// Local vertices outside the last box (anchor candidates), and how many patch vertices
+    /// it has seen.
+    open: Vec<u32>,
+    open_seen: usize,
     /// Safety-net marks per local face, stamped with the level that set them.
     visit: Vec<u32>,
     outer: Vec<u32>,
@@ -83,6 +89,8 @@ impl<'a> Tagger<'a> {
             outer_vertex: Vec::new(),
             visit: Vec::new(),
             outer: Vec::new(),
+            open: Vec::new(),
+            open_seen: 0,
             vectors: [DVec2::ZERO; 4],
             tol: 0.0,
             boxes: Vec::new(),
@@ -91,6 +99,8 @@ impl<'a> Tagger<'a> {
             hit_boundary: false,
             stats: TagStats::default(),
         };
+        t.open = (0..t.patch.verts.len() as u32).collect();
+        t.open_seen = t.patch.verts.len();
         t.init_seed_box();
         t
     }
@@ -105,7 +115,12 @@ impl<'a> Tagger<'a> {
         });
         let seed_box = Quad::new(q);
         let scale = q.iter().map(|p| p.length()).fold(0.0, f64::max);
-        let use_seed = self.opts.shape == Shape::Seed && seed_box.is_strictly_convex(REL_TOL * scale);
+        // A seed quad with a nearly straight corner (almost a triangle: a sliver mate) cannot
+        // split a ring into four sub-boxes (two anchor lines nearly coincide); it uses the
+        // square instead. Thin quads with proper corners keep their shape.
+        let use_seed = self.opts.shape == Shape::Seed
+            && seed_box.is_strictly_convex(REL_TOL * scale)
+            && seed_box.max_corner_angle() < MAX_SEED_CORNER_ANGLE;
         let (b0, vertices) =
             if use_seed { (seed_box, self.seed.corner_vertices) } else { (self.square_box(&q), [None; 4]) };
         self.vectors = [0, 1, 2, 3].map(|d| b0.0[d] - b0.0[(d + 2) % 4]);
@@ -159,13 +174,24 @@ impl<'a> Tagger<'a> {
     fn run(mut self, levels: u32) -> Tagging {
         for i in 1..=levels {
             let prev = *self.boxes.last().expect("B^0 exists");
+            // Boxes are nested: a vertex inside B^{i-1} is never an anchor again.
+            let tol = self.tol;
+            let uv = &self.chart.uv;
+            self.open.retain(|&lv| !prev.contains(uv[lv as usize], tol));
             let mut outer = candidates(&prev, &self.vectors, self.tol);
             let mut found = None;
             for _ in 0..=EMPTY_LEVEL_RETRIES {
                 let radius = self.vectors.map(|v| v.length() * SNAP_FRACTION);
                 self.grow_to_cover(&outer, radius.iter().copied().fold(0.0, f64::max));
-                let (chosen, quad) =
-                    snap_anchors(&prev, &outer, &radius, &self.chart, |u| self.usable_vertex(u), self.tol);
+                let (chosen, quad) = snap_anchors(
+                    &prev,
+                    &outer,
+                    &radius,
+                    &self.chart,
+                    &self.open,
+                    |u| self.usable_vertex(u),
+                    self.tol,
+                );
                 self.grow_to_cover(&quad, 0.0);
                 let ring = Ring { inner: prev, outer: quad, tol: self.tol };
                 let faces = self.tag_level(i, &ring);
@@ -230,6 +256,8 @@ impl<'a> Tagger<'a> {
             // Grow only where the box is not covered yet: the patch hugs the box.
             let first = self.patch.grow(self.topo, wanted);
             self.chart.extend(self.topo, &self.patch, first);
+            self.open.extend(self.open_seen as u32..self.patch.verts.len() as u32);
+            self.open_seen = self.patch.verts.len();
             self.level.resize(self.patch.faces.len(), -1);
             self.outer_vertex.clear();
             self.stats.rings = self.patch.rings;

@@ -1,0 +1,32 @@
+//! Cases that once broke an invariant, kept as plain tests.
+
+mod common;
+
+use common::{Rng, delaunay};
+use meshtag::{ChartKind, Mode, Shape, TagOptions};
+
+/// A Delaunay mesh where level 1 of a thin seed quad stepped back by 159 degrees.
+#[test]
+fn delaunay_thin_seed_level_one_is_ordered() {
+    let mut rng = Rng(11704353798259479574);
+    let mesh = delaunay(600, 1.0, &mut rng);
+    let topo = mesh.topology();
+    // The fourth draw of `properties.rs::check_tags` for this proptest seed.
+    let face = (0..4).map(|_| rng.below(topo.num_faces()) as u32).find(|&f| f == 894).expect("drawn");
+    let opts =
+        TagOptions { mode: Mode::Robust, chart: ChartKind::Exp, shape: Shape::Seed, aspect: 0.4, angle: 0.0 };
+    let tag = topo.tag(face, 1, &opts).unwrap();
+    for l in 0..=tag.levels_reached {
+        let angles: Vec<i32> = tag
+            .level(l)
+            .iter()
+            .map(|&f| {
+                let c = tag.chart_centroid(&topo, f);
+                c.y.atan2(c.x).to_degrees() as i32
+            })
+            .collect();
+        println!("level {l}: {angles:?}");
+    }
+    println!("anchors {:?}", tag.anchors.iter().map(|a| a.map(|x| x.chart)).collect::<Vec<_>>());
+    tag.check(&topo).unwrap();
+}
