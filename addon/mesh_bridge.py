@@ -1,0 +1,389 @@
+"""bpy <-> numpy, in bulk only, and the per-mesh topology cache.
+
+Every read and write here is one ``foreach_get`` / ``foreach_set`` into a numpy array of the
+exact dtype the attribute stores (float32 positions, int32 indices), never a per-element loop.
+The readers expect the mesh's own data to be current: in Edit Mode, ``wound.py`` first calls
+``Object.update_from_editmode()`` (one BMesh -> Mesh copy, no mode switch); attributes then
+resolve to the edit BMesh, so positions and corners are read through ``vertices`` / ``loops``.
+
+Topology cache
+--------------
+``meshtag.Topology`` costs O(n) to build, a tag O(region); the cache keeps one ``MeshData`` per
+mesh, keyed by ``Mesh.session_uid`` (unique per data-block for the whole session, unlike a name
+or ``as_pointer()`` after undo). Each lookup re-reads the two arrays a tag depends on -- vertex
+positions and the corner->vertex list -- and compares them *exactly* (``numpy.array_equal``)
+with the cached copies, together with the vertex / face / corner counts. Reading and comparing
+is bulk memory work (well under a millisecond per 100k faces), so the check runs on every
+lookup and needs no depsgraph handler: a handler would fire on our own writes (vertex groups,
+attributes) too, and would miss nothing this check catches. Any edit that moves a vertex or
+changes connectivity changes one of the compared arrays, so the cache rebuilds. The face
+offsets are not compared: with the corner list and all three counts unchanged, the faces can
+only have been re-split in place, which no Blender tool does; for all-triangle meshes offsets
+are derived (3 per face) and exact anyway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+# meshtag is imported lazily: registering the add-on (menus, panels) must work and say what is
+# missing even when the wheel is not installed.
+
+
+@dataclass
+class MeshData:
+    """One mesh's arrays, as the core saw them, and its ``meshtag.Topology``."""
+
+    positions: np.ndarray  # float32 (N, 3)
+    offsets: np.ndarray  # int32 (F + 1,)
+    corner_vert: np.ndarray  # int32 (C,)
+    topology: object
+    builds: int = 1
+
+    @property
+    def num_faces(self) -> int:
+        return len(self.offsets) - 1
+
+    @property
+    def num_vertices(self) -> int:
+        return len(self.positions)
+
+
+_CACHE: dict[int, MeshData] = {}
+_STATS = {"builds": 0, "hits": 0}
+
+
+def clear_cache() -> None:
+    """Forget every cached topology (on unregister and on file load)."""
+    _CACHE.clear()
+
+
+def cache_stats() -> dict[str, int]:
+    """How often ``topology`` built a new ``Topology`` or reused the cached one."""
+    return dict(_STATS)
+
+
+def read_positions(mesh) -> np.ndarray:
+    n = len(mesh.vertices)
+    pos = np.empty(n * 3, dtype=np.float32)
+    if n and mesh.is_editmode:  # attributes resolve to the edit BMesh: read the synced mesh
+        mesh.vertices.foreach_get("co", pos)
+    elif n:
+        mesh.attributes["position"].data.foreach_get("vector", pos)
+    return pos.reshape(n, 3)
+
+
+def read_corner_vert(mesh) -> np.ndarray:
+    c = len(mesh.loops)
+    cv = np.empty(c, dtype=np.int32)
+    if c and mesh.is_editmode:
+        mesh.loops.foreach_get("vertex_index", cv)
+    elif c:
+        mesh.attributes[".corner_vert"].data.foreach_get("value", cv)
+    return cv
+
+
+def read_offsets(mesh) -> np.ndarray:
+    f, c = len(mesh.polygons), len(mesh.loops)
+    if c == 3 * f:  # every face has >= 3 corners, so all are triangles
+        return np.arange(0, c + 1, 3, dtype=np.int32)
+    off = np.empty(f + 1, dtype=np.int32)
+    if f:
+        mesh.polygons.foreach_get("loop_start", off[:-1])
+    off[-1] = c
+    return off
+
+
+def topology(mesh, key: int | None = None) -> MeshData:
+    """The cached ``MeshData`` of ``mesh``, rebuilt if the mesh changed. Raises ``MeshError``.
+
+    ``key``: the cache slot (default ``mesh.session_uid``; a temporary copy passes its
+    original's)."""
+    import meshtag
+
+    key = mesh.session_uid if key is None else key
+    pos = read_positions(mesh)
+    cv = read_corner_vert(mesh)
+    nf = len(mesh.polygons)
+    hit = _CACHE.get(key)
+    if (
+        hit is not None
+        and hit.num_faces == nf
+        and np.array_equal(hit.corner_vert, cv)
+        and np.array_equal(hit.positions, pos)
+    ):
+        _STATS["hits"] += 1
+        return hit
+    off = read_offsets(mesh)
+    topo = meshtag.Topology(pos, off, cv)
+    _STATS["builds"] += 1
+    data = MeshData(pos, off, cv, topo, builds=(hit.builds + 1) if hit else 1)
+    _CACHE[key] = data
+    return data
+
+
+# Edit Mode: the mesh's own arrays are stale there, and syncing them
+# (``Object.update_from_editmode``) then reading them item by item costs 50 ms at 100k faces
+# and ~0.7 s at 1M. The evaluated object's ``to_mesh()`` converts the edit BMesh once per
+# change (Blender keeps the result until the next edit) and its attributes read in bulk. That is
+# the edit BMesh as it is only while no modifier is shown in Edit Mode (the add-on's own
+# Displace is not); otherwise the slow, exact path is taken.
+
+
+def _edit_cage_is_plain(obj) -> bool:
+    return not any(m.show_viewport and m.show_in_editmode for m in obj.modifiers)
+
+
+def edit_topology(obj) -> MeshData:
+    """``topology`` of an object in Edit Mode, read from the edit BMesh as it is now."""
+    me = obj.data
+    if not _edit_cage_is_plain(obj):
+        obj.update_from_editmode()
+        return topology(me)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(depsgraph)
+    tmp = ev.to_mesh()
+    try:
+        return topology(tmp, key=me.session_uid)
+    finally:
+        ev.to_mesh_clear()
+
+
+# ---------------------------------------------------------------------------------------------
+# Region helpers: O(size of the region), numpy only.
+
+
+def face_corners(md: MeshData, faces: np.ndarray) -> np.ndarray:
+    """Corner indices of ``faces``, face after face (int64)."""
+    faces = np.asarray(faces, dtype=np.int64)
+    starts = md.offsets[faces].astype(np.int64)
+    sizes = md.offsets[faces + 1].astype(np.int64) - starts
+    if len(faces) == 0:
+        return np.empty(0, dtype=np.int64)
+    first = np.repeat(starts - np.concatenate(([0], np.cumsum(sizes)[:-1])), sizes)
+    return first + np.arange(int(sizes.sum()), dtype=np.int64)
+
+
+def face_sizes(md: MeshData, faces: np.ndarray) -> np.ndarray:
+    faces = np.asarray(faces, dtype=np.int64)
+    return (md.offsets[faces + 1] - md.offsets[faces]).astype(np.int64)
+
+
+def vertices_of_faces(md: MeshData, faces: np.ndarray) -> np.ndarray:
+    """Sorted unique vertex indices of ``faces`` (int64)."""
+    return np.unique(md.corner_vert[face_corners(md, faces)]).astype(np.int64)
+
+
+def rim_vertices(md: MeshData, faces: np.ndarray) -> np.ndarray:
+    """Vertices on the boundary of the face set: ends of edges used by exactly one of them."""
+    faces = np.asarray(faces, dtype=np.int64)
+    if len(faces) == 0:
+        return np.empty(0, dtype=np.int64)
+    corners = face_corners(md, faces)
+    sizes = face_sizes(md, faces)
+    a = md.corner_vert[corners].astype(np.int64)
+    # next corner within the same face: shift by one, wrapping at each face's end
+    nxt = np.arange(1, len(corners) + 1, dtype=np.int64)
+    ends = np.cumsum(sizes) - 1
+    nxt[ends] = ends - sizes + 1
+    b = a[nxt]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key = lo * (np.int64(md.num_vertices) + 1) + hi
+    uniq, counts = np.unique(key, return_counts=True)
+    once = uniq[counts == 1]
+    n1 = np.int64(md.num_vertices) + 1
+    return np.unique(np.concatenate((once // n1, once % n1)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Attribute reads and writes (whole domain, one call each).
+
+
+def read_face_int(mesh, name: str) -> np.ndarray | None:
+    """An INT face attribute as int32 (F,), or None if the mesh has none by that name."""
+    attr = mesh.attributes.get(name)
+    if attr is None or attr.domain != "FACE" or attr.data_type != "INT":
+        return None
+    out = np.empty(len(mesh.polygons), dtype=np.int32)
+    if len(out):
+        attr.data.foreach_get("value", out)
+    return out
+
+
+def write_face_int(mesh, name: str, values: np.ndarray) -> None:
+    attr = mesh.attributes.get(name)
+    if attr is None:
+        attr = mesh.attributes.new(name, "INT", "FACE")
+    attr.data.foreach_set("value", np.ascontiguousarray(values, dtype=np.int32))
+
+
+def read_material_index(mesh) -> np.ndarray:
+    out = read_face_int(mesh, "material_index")
+    if out is None:
+        out = np.zeros(len(mesh.polygons), dtype=np.int32)
+    return out
+
+
+def write_material_index(mesh, values: np.ndarray) -> None:
+    write_face_int(mesh, "material_index", values)
+
+
+def write_uv(mesh, name: str, corners: np.ndarray, uv: np.ndarray) -> None:
+    """Write the UV map ``name``: ``uv`` at ``corners``, (0, 0) on every other corner."""
+    full = np.zeros((len(mesh.loops), 2), dtype=np.float32)
+    full[corners] = uv
+    mesh.attributes[name].data.foreach_set("vector", full.ravel())
+
+
+def read_uv(mesh, name: str) -> np.ndarray:
+    out = np.empty(len(mesh.loops) * 2, dtype=np.float32)
+    mesh.attributes[name].data.foreach_get("vector", out)
+    return out.reshape(-1, 2)
+
+
+def set_group(vg, old: np.ndarray, new: np.ndarray, weights: np.ndarray | None = None) -> None:
+    """Make vertex group ``vg`` hold exactly ``new`` (sorted int64), given it held ``old``.
+
+    One ``remove`` for the vertices that leave, one ``add`` per distinct weight (a level group
+    has one weight, the depth group one per level), so the cost is O(|old| + |new|). Indices
+    must be in range: ``VertexGroup.remove`` does not check them.
+    """
+    gone = np.setdiff1d(old, new, assume_unique=True)
+    if len(gone):
+        vg.remove(gone.tolist())
+    if len(new) == 0:
+        return
+    if weights is None:
+        vg.add(new.tolist(), 1.0, "REPLACE")
+        return
+    values, inverse = np.unique(weights, return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    bounds = np.searchsorted(inverse[order], np.arange(len(values) + 1))
+    for k, w in enumerate(values.tolist()):
+        vg.add(new[order[bounds[k] : bounds[k + 1]]].tolist(), w, "REPLACE")
+
+
+def group_members(obj, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(vertex indices, weights) of a vertex group. O(n) per-vertex reads: tests only."""
+    vg = obj.vertex_groups[name]
+    idx, w = [], []
+    gi = vg.index
+    for v in obj.data.vertices:
+        for g in v.groups:
+            if g.group == gi:
+                idx.append(v.index)
+                w.append(g.weight)
+    return np.array(idx, dtype=np.int64), np.array(w, dtype=np.float32)
+
+
+# ---------------------------------------------------------------------------------------------
+# Writers: the same edits, on the Mesh (Object Mode, whole-domain bulk calls) or on the edit
+# BMesh (Edit Mode: BMesh has no bulk API, so these loop in Python over the region only --
+# the faces and vertices a wound covers now or covered before -- never over the whole mesh,
+# except once when a wound's level layer is created).
+
+
+class MeshWriter:
+    """Object Mode: one ``foreach_get``/``foreach_set`` per attribute, ``vg.add`` per weight."""
+
+    def __init__(self, obj):
+        self.obj = obj
+        self.mesh = obj.data
+        self._mat = None
+
+    def set_group(self, vg, old, new, weights=None):
+        set_group(vg, old, new, weights)
+
+    def set_face_levels(self, name, face_level, prev_faces, faces, levels):
+        write_face_int(self.mesh, name, face_level)
+
+    def set_uv(self, name, md, prev_faces, faces, corners, uv):
+        write_uv(self.mesh, name, corners, uv)
+
+    def get_material(self, faces):
+        if self._mat is None:
+            self._mat = read_material_index(self.mesh)
+        return self._mat[faces]
+
+    def set_material(self, faces, values):
+        mat = self._mat if self._mat is not None else read_material_index(self.mesh)
+        mat[faces] = values
+        write_material_index(self.mesh, mat)
+        self._mat = mat
+
+    def finish(self):
+        self.mesh.update()
+
+
+class EditMeshWriter:
+    """Edit Mode: writes into the edit BMesh, so no mode switch is needed."""
+
+    def __init__(self, obj):
+        import bmesh
+
+        self.bmesh = bmesh
+        self.obj = obj
+        self.mesh = obj.data
+        self.bm = bmesh.from_edit_mesh(obj.data)
+        self.bm.verts.ensure_lookup_table()
+        self.bm.faces.ensure_lookup_table()
+        self.deform = self.bm.verts.layers.deform.verify()
+
+    def set_group(self, vg, old, new, weights=None):
+        gi = vg.index
+        verts, dl = self.bm.verts, self.deform
+        for v in np.setdiff1d(old, new, assume_unique=True).tolist():
+            dv = verts[v][dl]
+            if gi in dv:
+                del dv[gi]
+        if weights is None:
+            for v in new.tolist():
+                verts[v][dl][gi] = 1.0
+        else:
+            for v, w in zip(new.tolist(), weights.tolist(), strict=True):
+                verts[v][dl][gi] = w
+
+    def set_face_levels(self, name, face_level, prev_faces, faces, levels):
+        layers = self.bm.faces.layers.int
+        layer = layers.get(name)
+        bfaces = self.bm.faces
+        if layer is None:
+            layer = layers.new(name)
+            for f in bfaces:  # once per wound: a new layer starts at 0, outside must be -1
+                f[layer] = -1
+        else:
+            for f in prev_faces.tolist():
+                bfaces[f][layer] = -1
+        for f, lvl in zip(faces.tolist(), levels.tolist(), strict=True):
+            bfaces[f][layer] = lvl
+
+    def set_uv(self, name, md, prev_faces, faces, corners, uv):
+        layers = self.bm.loops.layers.uv
+        layer = layers.get(name)
+        if layer is None:
+            layer = layers.new(name)
+        bfaces = self.bm.faces
+        for f in prev_faces.tolist():
+            for loop in bfaces[f].loops:
+                loop[layer].uv = (0.0, 0.0)
+        flat = uv.tolist()
+        k = 0
+        for f in faces.tolist():
+            for loop in bfaces[f].loops:
+                loop[layer].uv = flat[k]
+                k += 1
+
+    def get_material(self, faces):
+        bfaces = self.bm.faces
+        return np.array([bfaces[f].material_index for f in faces.tolist()], dtype=np.int32)
+
+    def set_material(self, faces, values):
+        bfaces = self.bm.faces
+        for f, m in zip(faces.tolist(), values.tolist(), strict=True):
+            bfaces[f].material_index = m
+
+    def finish(self):
+        self.bmesh.update_edit_mesh(self.mesh, loop_triangles=True, destructive=False)

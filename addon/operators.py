@@ -1,0 +1,185 @@
+"""Operators: Add Wound (Edit Mode, active face), Remove Wound, Apply Wound."""
+
+from __future__ import annotations
+
+import bmesh
+import bpy
+from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
+
+from . import properties, wound
+
+
+def active_face_index(obj) -> int:
+    """Index of the active face of a mesh object (Edit Mode: the BMesh's), or -1."""
+    me = obj.data
+    if obj.mode == "EDIT":
+        face = bmesh.from_edit_mesh(me).faces.active
+        return face.index if face is not None else -1
+    idx = me.polygons.active
+    return idx if 0 <= idx < len(me.polygons) else -1
+
+
+class MESH_OT_add_wound(bpy.types.Operator):
+    """Add a wound grown level by level from the active face"""
+
+    bl_idname = "mesh.add_wound"
+    bl_label = "Add Wound"
+    bl_options = {"REGISTER", "UNDO"}
+
+    face: IntProperty(
+        name="Seed Face",
+        description="Face the wound grows from (-1: the active face)",
+        default=-1,
+        min=-1,
+        options={"SKIP_SAVE"},
+    )
+    level: IntProperty(
+        name="Level",
+        description="How many levels (rings) the wound spreads over",
+        default=3,
+        min=-1000,
+        max=1000,
+        soft_min=1,
+        soft_max=20,
+    )
+    region: EnumProperty(name="Region", items=properties.REGION_ITEMS, default="cheek")
+    wound_type: EnumProperty(name="Type", items=properties.WOUND_TYPE_ITEMS, default="laceration")
+    shape: EnumProperty(name="Shape", items=properties.SHAPE_ITEMS, default="square")
+    aspect: FloatProperty(
+        name="Aspect", default=1.0, min=0.05, max=20.0, soft_min=0.2, soft_max=6.0
+    )
+    angle: FloatProperty(name="Angle", default=0.0, subtype="ANGLE")
+    depth_scale: FloatProperty(name="Depth Scale", default=1.0, min=0.0, soft_max=5.0)
+    wound_name: StringProperty(
+        name="Wound",
+        description="Name of the wound this operator made (redo replaces it)",
+        options={"HIDDEN", "SKIP_SAVE"},
+    )
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.type != "MESH":
+            cls.poll_message_set("The active object is not a mesh")
+            return False
+        if context.mode != "EDIT_MESH":
+            cls.poll_message_set("Enter Edit Mode and make a face active")
+            return False
+        return True
+
+    def execute(self, context):
+        obj = context.edit_object or context.active_object
+        try:
+            wound.check_object(obj)
+            if self.face < 0:
+                self.face = active_face_index(obj)
+                if self.face < 0:
+                    raise wound.WoundError(
+                        "no active face: select a face (click it in Face Select mode)"
+                    )
+            settings = {k: getattr(self, k) for k in wound.SETTINGS if k != "face"}
+            if self.wound_name and self.wound_name in obj.wounds:
+                # Adjust Last Operation after an undo that kept the wound's entry: update it
+                entry = obj.wounds[self.wound_name]
+                with wound.suspended():
+                    old = wound.settings_of(entry)
+                    entry.face = self.face
+                    for k, v in settings.items():
+                        setattr(entry, k, v)
+                try:
+                    wound.rebuild_wound(obj, entry.name)
+                except wound.WoundError:
+                    with wound.suspended():
+                        for k in wound.SETTINGS:
+                            setattr(entry, k, getattr(old, k))
+                    raise
+            else:
+                self.wound_name = wound.add_wound(obj, self.face, **settings)
+        except wound.WoundError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Added {self.wound_name}")
+        return {"FINISHED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        for k in (
+            "level",
+            "region",
+            "wound_type",
+            "shape",
+            "aspect",
+            "angle",
+            "depth_scale",
+            "face",
+        ):
+            layout.prop(self, k)
+
+
+class _WoundTarget:
+    name: StringProperty(name="Wound", description="Wound to act on (empty: the active wound)")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.type != "MESH" or not len(obj.wounds):
+            cls.poll_message_set("The active object has no wounds")
+            return False
+        return True
+
+    def target(self, context):
+        obj = context.active_object
+        if self.name:
+            return obj, self.name
+        i = obj.wounds_index
+        if not 0 <= i < len(obj.wounds):
+            raise wound.WoundError("no active wound")
+        return obj, obj.wounds[i].name
+
+
+class MESH_OT_remove_wound(_WoundTarget, bpy.types.Operator):
+    """Remove the wound and everything it created (groups, attribute, UV map, material, modifier)"""
+
+    bl_idname = "mesh.remove_wound"
+    bl_label = "Remove Wound"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        try:
+            obj, name = self.target(context)
+            wound.remove_wound(obj, name)
+        except wound.WoundError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+class MESH_OT_apply_wound(_WoundTarget, bpy.types.Operator):
+    """Bake the wound's displacement into the mesh; groups, UV map and material stay"""
+
+    bl_idname = "mesh.apply_wound"
+    bl_label = "Apply Wound"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        try:
+            obj, name = self.target(context)
+            wound.apply_wound(obj, name)
+        except wound.WoundError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+classes = (MESH_OT_add_wound, MESH_OT_remove_wound, MESH_OT_apply_wound)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

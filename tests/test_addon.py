@@ -1,0 +1,453 @@
+"""The add-on driven as a user drives it: Edit Mode, active face, Add Wound, the sidebar."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import edit_with_active_face, mesh_arrays, object_mode, open_fixture, snapshot
+
+bpy = pytest.importorskip("bpy")
+meshtag = pytest.importorskip("meshtag")
+
+
+def reference_tag(obj, face, level, shape="square", aspect=1.0, angle=0.0):
+    """The tag meshtag itself gives for the object's mesh: what the add-on must reproduce."""
+    pos, off, cv = mesh_arrays(obj.data)
+    topo = meshtag.Topology(pos, off, cv)
+    tag = topo.tag(face, level, mode="robust", chart="exp", shape=shape, aspect=aspect, angle=angle)
+    lo = tag.level_offsets.astype(np.int64)
+    per_level = []
+    for i in range(tag.levels_reached + 1):
+        faces = tag.faces[lo[i] : lo[i + 1]].astype(np.int64)
+        verts = np.unique(np.concatenate([cv[off[f] : off[f + 1]] for f in faces]))
+        per_level.append((faces, verts))
+    return tag, per_level
+
+
+def group_vertices(obj, name):
+    vg = obj.vertex_groups[name]
+    return np.array(
+        sorted(v.index for v in obj.data.vertices if any(g.group == vg.index for g in v.groups)),
+        dtype=np.int64,
+    )
+
+
+def group_weights(obj, name):
+    vg = obj.vertex_groups[name]
+    out = {}
+    for v in obj.data.vertices:
+        for g in v.groups:
+            if g.group == vg.index:
+                out[v.index] = g.weight
+    return out
+
+
+def face_attr(me, name):
+    a = me.attributes[name]
+    out = np.empty(len(a.data), dtype=np.int32)
+    a.data.foreach_get("value", out)
+    return out
+
+
+def material_index(me):
+    out = np.empty(len(me.polygons), dtype=np.int32)
+    me.polygons.foreach_get("material_index", out)
+    return out
+
+
+def add_from_edit_mode(obj, face, **props):
+    edit_with_active_face(obj, face)
+    result = bpy.ops.mesh.add_wound(**props)
+    assert result == {"FINISHED"}
+    assert obj.mode == "EDIT", "Add Wound must return to Edit Mode"
+    object_mode()
+
+
+def check_matches_reference(obj, name, face, level, **kw):
+    tag, per_level = reference_tag(obj, face, level, **kw)
+    L = tag.levels_reached
+    me = obj.data
+    groups = sorted(g.name for g in obj.vertex_groups if g.name.startswith(f"{name}_L"))
+    assert groups == sorted(f"{name}_L{i}" for i in range(L + 1))
+    for i, (_faces, verts) in enumerate(per_level):
+        np.testing.assert_array_equal(group_vertices(obj, f"{name}_L{i}"), verts, f"level {i}")
+    lev = face_attr(me, f"{name}_level")
+    expect = np.full(len(me.polygons), -1, dtype=np.int32)
+    for i, (faces, _verts) in enumerate(per_level):
+        expect[faces] = i
+    np.testing.assert_array_equal(lev, expect)
+    # UV map: every corner of a tagged face carries its vertex's chart coordinate
+    pos, off, cv = mesh_arrays(me)
+    uv = np.empty(len(me.loops) * 2, dtype=np.float32)
+    me.uv_layers[f"{name}_UV"].uv.foreach_get("vector", uv)
+    uv = uv.reshape(-1, 2)
+    vuv = dict(zip(tag.vertices.tolist(), tag.vertex_uv.tolist(), strict=True))
+    for f in tag.faces[:: max(1, len(tag.faces) // 50)].tolist():
+        for c in range(off[f], off[f + 1]):
+            np.testing.assert_allclose(uv[c], vuv[int(cv[c])], atol=1e-6)
+    return tag, per_level
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def test_add_wound_creates_everything_like_meshtag(suzanne):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=4)
+    assert [w.name for w in suzanne.wounds] == ["Wound"]
+    w = suzanne.wounds[0]
+    assert (w.face, w.level, w.region, w.wound_type) == (seed, 4, "cheek", "laceration")
+    tag, per_level = check_matches_reference(suzanne, "Wound", seed, 4)
+    me = suzanne.data
+    # the material: appended after Skin, on exactly the tagged faces
+    assert [m.name for m in me.materials] == ["Skin", "Wound"]
+    mi = material_index(me)
+    tagged = np.zeros(len(me.polygons), dtype=bool)
+    tagged[tag.faces.astype(np.int64)] = True
+    assert (mi[tagged] == 1).all() and (mi[~tagged] == 0).all()
+    # the modifier
+    mod = suzanne.modifiers["Wound"]
+    assert mod.type == "DISPLACE" and mod.direction == "NORMAL"
+    assert mod.vertex_group == "Wound_depth" and mod.mid_level == 0.0
+    assert mod.strength == pytest.approx(-(0.05 + 1.0 + 6.0 / 4) / 1000.0)
+    # depth: 1 on the seed faces' inner vertices, 0 on the outer rim
+    weights = group_weights(suzanne, "Wound_depth")
+    assert set(weights) == set(tag.vertices.tolist())
+    for v in per_level[0][1].tolist():
+        assert weights[v] == pytest.approx(1.0)
+    outer = set(per_level[-1][1].tolist()) - set(per_level[-2][1].tolist())
+    assert outer and all(weights[v] == 0.0 for v in outer)
+
+
+def test_second_wound_is_named_001_and_leaves_the_first_alone(suzanne):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    before = snapshot(suzanne)
+    tag, _ = reference_tag(suzanne, seed, 3)
+    other = int(tag.faces[-1])  # on the first wound's rim: the two overlap
+    add_from_edit_mode(suzanne, other, level=2, region="jaw", wound_type="abrasion")
+    assert [w.name for w in suzanne.wounds] == ["Wound", "Wound.001"]
+    check_matches_reference(suzanne, "Wound.001", other, 2)
+    after = snapshot(suzanne)
+    for name in [n for n in before["groups"]]:
+        assert after["groups"][name] == before["groups"][name], name
+    for name in ("Wound_level", "Wound_UV"):
+        assert after["attributes"][name] == before["attributes"][name]
+    assert after["modifiers"][0] == before["modifiers"][0]
+    # editing the second wound does not touch the first either
+    suzanne.wounds["Wound.001"].level = 4
+    check_matches_reference(suzanne, "Wound.001", other, 4)
+    check_matches_reference(suzanne, "Wound", seed, 3)
+    # removing it restores exactly the state before it was added
+    bpy.ops.mesh.remove_wound(name="Wound.001")
+    assert snapshot(suzanne) == before
+    assert "Wound.001" not in bpy.data.materials
+
+
+def test_sidebar_level_change_rewrites_the_wound(suzanne, bridge):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    builds = bridge.cache_stats()["builds"]
+    suzanne.wounds[0].level = 5
+    assert suzanne.wounds[0].error == ""
+    check_matches_reference(suzanne, "Wound", seed, 5)
+    suzanne.wounds[0].level = 2
+    tag, _ = check_matches_reference(suzanne, "Wound", seed, 2)
+    assert "Wound_L3" not in suzanne.vertex_groups
+    # faces the wound gave back show their own material again
+    mi = material_index(suzanne.data)
+    tagged = np.zeros(len(mi), dtype=bool)
+    tagged[tag.faces.astype(np.int64)] = True
+    assert (mi[tagged] == 1).all() and (mi[~tagged] == 0).all()
+    assert bridge.cache_stats()["builds"] == builds, "level changes must reuse the topology"
+    # shape, aspect and angle are settings too
+    suzanne.wounds[0].aspect = 2.5
+    suzanne.wounds[0].angle = 0.7
+    check_matches_reference(suzanne, "Wound", seed, 2, aspect=2.5, angle=0.7)
+
+
+def test_topology_cache_is_invalidated_when_the_mesh_changes(suzanne, bridge):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    builds = bridge.cache_stats()["builds"]
+    suzanne.wounds[0].level = 4
+    assert bridge.cache_stats()["builds"] == builds
+    # move every vertex of the seed's neighbourhood: the wound must follow the new geometry
+    v = suzanne.data.vertices[suzanne.data.polygons[seed].vertices[0]]
+    v.co.z += 0.05
+    suzanne.wounds[0].level = 3
+    assert bridge.cache_stats()["builds"] == builds + 1
+    check_matches_reference(suzanne, "Wound", seed, 3)
+
+
+def evaluated_positions(obj):
+    dg = bpy.context.evaluated_depsgraph_get()
+    me = obj.evaluated_get(dg).data
+    pos = np.empty(len(me.vertices) * 3, dtype=np.float64)
+    me.vertices.foreach_get("co", pos)
+    return pos.reshape(-1, 3)
+
+
+# expected centre depths in mm, straight from skin-layers.md: (epidermis, dermis, subcutis)
+DEPTH_CASES = [
+    ("cheek", "laceration", 0.05 + 1.0 + 6.0 / 4, 1.0),
+    ("forehead", "abrasion", 0.05 + 1.0 / 3, 1.0),
+    ("nose_tip", "deep", 0.06 + 2.35 + 1.6, 0.01),  # 1 unit = 1 cm
+    ("eyelid", "burn_full", 0.04 + 0.62, 0.001),  # 1 unit = 1 mm
+    ("temple", "burn_partial", 0.05 + 0.93 / 3, 1.0),
+]
+
+
+@pytest.mark.parametrize(("region", "wound_type", "mm", "scale_length"), DEPTH_CASES)
+def test_seed_displacement_follows_the_skin_table(suzanne, region, wound_type, mm, scale_length):
+    bpy.context.scene.unit_settings.scale_length = scale_length
+    seed = suzanne["seed_face"]
+    base = evaluated_positions(suzanne)
+    add_from_edit_mode(suzanne, seed, level=4, region=region, wound_type=wound_type)
+    moved = evaluated_positions(suzanne) - base
+    dist = np.linalg.norm(moved, axis=1)
+    expect = mm / 1000.0 / scale_length
+    tag, per_level = reference_tag(suzanne, seed, 4)
+    seed_verts = per_level[0][1]
+    np.testing.assert_allclose(dist[seed_verts], expect, rtol=1e-3)
+    # inward: against the vertex normals
+    normals = np.array([suzanne.data.vertices[v].normal[:] for v in seed_verts.tolist()])
+    assert (np.einsum("ij,ij->i", moved[seed_verts], normals) < 0).all()
+    outside = np.ones(len(dist), dtype=bool)
+    outside[tag.vertices.astype(np.int64)] = False
+    assert dist[outside].max() == 0.0
+    outer = np.setdiff1d(per_level[-1][1], per_level[-2][1])
+    assert dist[outer].max() < 1e-9, "the profile must fall to 0 at the outermost level"
+
+
+def test_depth_scale_and_region_change_retune_the_live_wound(suzanne):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    w = suzanne.wounds[0]
+    w.region = "chin"
+    w.wound_type = "deep"
+    w.depth_scale = 0.5
+    assert suzanne.modifiers["Wound"].strength == pytest.approx(-0.5 * (0.05 + 1.2 + 5.0) / 1000)
+    fat = bpy.data.materials["Wound"].node_tree.nodes["fat"]
+    assert fat.inputs["From Min"].default_value == pytest.approx((0.05 + 1.2) / (0.05 + 1.2 + 5.0))
+
+
+def test_apply_bakes_the_displacement(suzanne):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=4, wound_type="deep")
+    expect = evaluated_positions(suzanne)
+    bpy.ops.mesh.apply_wound()
+    pos, _, _ = mesh_arrays(suzanne.data)
+    np.testing.assert_allclose(pos, expect, atol=1e-6)
+    assert "Wound" not in suzanne.modifiers and len(suzanne.wounds) == 0
+    assert "Wound_L0" in suzanne.vertex_groups and "Wound" in suzanne.data.materials
+    # the next wound gets a fresh name: the baked one's data is still there
+    add_from_edit_mode(suzanne, seed, level=2)
+    assert suzanne.wounds[0].name == "Wound.001"
+
+
+def test_save_and_reload_keeps_wounds_live(suzanne, tmp_path):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3, region="nose", wound_type="abrasion")
+    path = tmp_path / "saved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    obj = bpy.data.objects["Suzanne"]
+    w = obj.wounds["Wound"]
+    assert (w.level, w.region, w.wound_type, w.face) == (3, "nose", "abrasion", seed)
+    w.level = 5
+    assert w.error == ""
+    check_matches_reference(obj, "Wound", seed, 5)
+    mi = material_index(obj.data)
+    assert (mi == 1).sum() == (face_attr(obj.data, "Wound_level") >= 0).sum()
+
+
+def test_execute_depends_only_on_properties(suzanne):
+    """Redo and scripts: the seed face is a property; a different active face changes nothing."""
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    first = snapshot(suzanne)
+    edit_with_active_face(suzanne, 0)
+    # what Adjust Last Operation does: run again with the stored properties (same wound)
+    assert bpy.ops.mesh.add_wound(face=seed, level=3, wound_name="Wound") == {"FINISHED"}
+    object_mode()
+    assert snapshot(suzanne) == first
+    edit_with_active_face(suzanne, 0)
+    bpy.ops.mesh.add_wound(face=seed, level=5, wound_type="deep", wound_name="Wound")
+    object_mode()
+    assert [w.name for w in suzanne.wounds] == ["Wound"]
+    check_matches_reference(suzanne, "Wound", seed, 5)
+
+
+def test_undo_of_a_sidebar_change(suzanne):
+    """Memfile undo (Object Mode) runs under the bpy module once undo steps are pushed."""
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    bpy.ops.ed.undo_push(message="Add Wound")
+    bpy.data.objects["Suzanne"].wounds[0].level = 6
+    bpy.ops.ed.undo_push(message="Level")
+    assert "Wound_L6" in bpy.data.objects["Suzanne"].vertex_groups
+    bpy.ops.ed.undo()
+    obj = bpy.data.objects["Suzanne"]
+    assert obj.wounds[0].level == 3
+    assert "Wound_L4" not in obj.vertex_groups
+    check_matches_reference(obj, "Wound", seed, 3)
+    obj.wounds[0].level = 4  # still live after undo
+    check_matches_reference(obj, "Wound", seed, 4)
+
+
+def test_quads_and_border(quads, addon):
+    seed = quads["seed_face"]
+    add_from_edit_mode(quads, seed, level=3)
+    check_matches_reference(quads, "Wound", seed, 3)
+    border = open_fixture("border.blend", "Border")
+    seed = border["seed_face"]
+    add_from_edit_mode(border, seed, level=6)
+    w = border.wounds[0]
+    tag, _ = check_matches_reference(border, "Wound", seed, 6)
+    assert w.hit_boundary == bool(tag.hit_boundary)
+    assert w.hit_boundary, "two cells from the border, 6 levels must hit it"
+
+
+def test_grid_level_counts(grid):
+    seed = grid["seed_face"]
+    add_from_edit_mode(grid, seed, level=4, shape="seed")
+    lev = face_attr(grid.data, "Wound_level")
+    counts = [int((lev == i).sum()) for i in range(5)]
+    assert counts == [2, 16, 32, 48, 64]  # the paper's 16·i triangles per ring of cells
+
+
+def test_several_wounds_and_remove_all_restores_the_mesh(suzanne):
+    original = snapshot(suzanne)
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    add_from_edit_mode(suzanne, seed + 500, level=2)
+    add_from_edit_mode(suzanne, seed, level=1, wound_type="burn_full")
+    assert [w.name for w in suzanne.wounds] == ["Wound", "Wound.001", "Wound.002"]
+    suzanne.wounds_index = 0
+    bpy.ops.mesh.remove_wound()
+    assert [w.name for w in suzanne.wounds] == ["Wound.001", "Wound.002"]
+    check_matches_reference(suzanne, "Wound.002", seed, 1)
+    # material slots shifted down; every face still shows the right material
+    me = suzanne.data
+    names = [m.name for m in me.materials]
+    assert names == ["Skin", "Wound.001", "Wound.002"]
+    shown = np.array(names)[material_index(me)]
+    in2 = face_attr(me, "Wound.002_level") >= 0
+    in1 = face_attr(me, "Wound.001_level") >= 0
+    assert (shown[in2] == "Wound.002").all()
+    assert (shown[in1 & ~in2] == "Wound.001").all()
+    assert (shown[~in1 & ~in2] == "Skin").all()
+    bpy.ops.mesh.remove_wound(name="Wound.002")
+    bpy.ops.mesh.remove_wound(name="Wound.001")
+    assert snapshot(suzanne) == original
+
+
+def test_angle_property_is_radians(suzanne):
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3, aspect=3.0, angle=math.pi / 4)
+    check_matches_reference(suzanne, "Wound", seed, 3, aspect=3.0, angle=math.pi / 4)
+
+
+def test_edit_mode_and_object_mode_writers_agree(suzanne):
+    """A level change in Edit Mode writes the edit BMesh; in Object Mode, the mesh in bulk.
+    Both must leave the same data."""
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3)
+    suzanne.wounds[0].level = 6
+    suzanne.wounds[0].level = 4
+    by_object_mode = snapshot(suzanne)
+    bpy.ops.mesh.remove_wound()
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.mesh.add_wound(level=3)
+    assert suzanne.mode == "EDIT"
+    suzanne.wounds[0].level = 6
+    suzanne.wounds[0].level = 4
+    assert suzanne.mode == "EDIT" and suzanne.wounds[0].error == ""
+    object_mode()
+    check_matches_reference(suzanne, "Wound", seed, 4)
+    by_edit_mode = snapshot(suzanne)
+    assert by_edit_mode == by_object_mode
+
+
+def test_edit_mode_cache_is_invalidated_by_an_edit(suzanne, bridge):
+    """In Edit Mode the cache is trusted until Blender reports an edit the add-on didn't make."""
+    import bmesh
+
+    seed = suzanne["seed_face"]
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.mesh.add_wound(level=3)
+    builds = bridge.cache_stats()["builds"]
+    suzanne.wounds[0].level = 4  # our own writes do not untrust the cache
+    suzanne.wounds[0].level = 3
+    assert bridge.cache_stats()["builds"] == builds
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.verts.ensure_lookup_table()
+    for v in bm.faces[seed].verts:
+        v.co.z += 0.03
+    bmesh.update_edit_mesh(suzanne.data)
+    suzanne.wounds[0].level = 5
+    assert bridge.cache_stats()["builds"] == builds + 1
+    object_mode()
+    check_matches_reference(suzanne, "Wound", seed, 5)
+    # delete faces in Edit Mode: indices shift, the wound follows the new mesh
+    edit_with_active_face(suzanne, 10)
+    bpy.ops.mesh.delete(type="FACE")
+    suzanne.wounds[0].level = 4
+    assert suzanne.wounds[0].error == ""
+    object_mode()
+    check_matches_reference(suzanne, "Wound", seed, 4)
+
+
+def test_undo_and_redo_of_add_wound_in_edit_mode(suzanne):
+    """The bpy module runs ``ed.undo`` / ``ed.redo`` once undo steps are pushed (operator calls
+    from a script push none by themselves; the UI does)."""
+    seed = suzanne["seed_face"]
+    groups_before = [g.name for g in suzanne.vertex_groups]
+    materials_before = [m.name for m in suzanne.data.materials]
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.ed.undo_push(message="Select")
+    assert bpy.ops.mesh.add_wound(level=3) == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="Add Wound")
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    obj = bpy.data.objects["Suzanne"]
+    assert obj.mode == "EDIT" and len(obj.wounds) == 0
+    assert [g.name for g in obj.vertex_groups] == groups_before
+    assert [m.name for m in obj.data.materials] == materials_before
+    assert "Wound" not in obj.modifiers and "Wound_UV" not in obj.data.uv_layers
+    assert bpy.ops.ed.redo() == {"FINISHED"}
+    obj = bpy.data.objects["Suzanne"]
+    assert [w.name for w in obj.wounds] == ["Wound"]
+    obj.wounds[0].level = 4  # live again after redo
+    object_mode()
+    check_matches_reference(obj, "Wound", seed, 4)
+
+
+def test_albedo_image_goes_through_the_wound_uv(suzanne):
+    add_from_edit_mode(suzanne, suzanne["seed_face"], level=3)
+    img = bpy.data.images.new("Scab", 8, 8)
+    suzanne.wounds[0].albedo = img
+    nodes = bpy.data.materials["Wound"].node_tree.nodes
+    assert nodes["albedo"].image == img
+    assert nodes["albedo_strength"].outputs[0].default_value == 1.0
+    assert nodes["uv"].uv_map == "Wound_UV"
+    links = bpy.data.materials["Wound"].node_tree.links
+    assert any(lk.from_node == nodes["uv"] and lk.to_node == nodes["albedo"] for lk in links)
+    suzanne.wounds[0].albedo = None
+    assert nodes["albedo_strength"].outputs[0].default_value == 0.0
+
+
+def test_a_modifier_shown_in_edit_mode_does_not_leak_into_the_tag(quads):
+    """With a Triangulate shown in Edit Mode the evaluated mesh is not the edit mesh (twice the
+    faces, other indices): the wound must still be tagged on the mesh itself."""
+    mod = quads.modifiers.new("Triangulate", "TRIANGULATE")
+    mod.show_in_editmode = True
+    seed = quads["seed_face"]
+    add_from_edit_mode(quads, seed, level=3)
+    check_matches_reference(quads, "Wound", seed, 3)
+    edit_with_active_face(quads, seed)
+    quads.wounds[0].level = 4
+    object_mode()
+    check_matches_reference(quads, "Wound", seed, 4)
