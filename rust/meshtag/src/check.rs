@@ -46,6 +46,8 @@ pub struct RegionShape {
     pub pinched_vertices: usize,
     /// Edges with exactly one face of the set.
     pub boundary_edges: usize,
+    /// Edges whose two faces run them the same way (the set is not consistently oriented).
+    pub misoriented_edges: usize,
 }
 
 impl RegionShape {
@@ -85,6 +87,8 @@ fn union(parent: &mut [usize], a: usize, b: usize) {
 pub fn region_shape(topo: &Topology, faces: &[u32]) -> RegionShape {
     let index: FxHashMap<u32, usize> = faces.iter().enumerate().map(|(i, &f)| (f, i)).collect();
     let mut edges: FxHashMap<(u32, u32), Vec<usize>> = FxHashMap::default();
+    let mut directed: FxHashSet<(u32, u32)> = FxHashSet::default();
+    let mut misoriented_edges = 0;
     let mut corners: FxHashMap<u32, Vec<usize>> = FxHashMap::default();
     for (i, &f) in faces.iter().enumerate() {
         let vs = topo.face(f);
@@ -92,6 +96,9 @@ pub fn region_shape(topo: &Topology, faces: &[u32]) -> RegionShape {
             let (a, b) = (vs[j], vs[(j + 1) % vs.len()]);
             edges.entry((a.min(b), a.max(b))).or_default().push(i);
             corners.entry(a).or_default().push(i);
+            if !directed.insert((a, b)) {
+                misoriented_edges += 1;
+            }
         }
     }
     let mut parent: Vec<usize> = (0..faces.len()).collect();
@@ -137,6 +144,7 @@ pub fn region_shape(topo: &Topology, faces: &[u32]) -> RegionShape {
         non_manifold_edges,
         pinched_vertices,
         boundary_edges,
+        misoriented_edges,
     }
 }
 
@@ -229,6 +237,27 @@ impl Tagging {
             // A level that does not close round the seed must still advance counter-clockwise.
             if turns == 0.0 && w.advance < -MAX_BACKWARD_STEP {
                 return err(l, format!("level runs clockwise by {:.1} degrees", -w.advance.to_degrees()));
+            }
+        }
+        // Robust mode: the wound UV folds no face (negative area) of a consistently oriented
+        // region (a face wound against its neighbour folds in any orientation-preserving map).
+        let region = &self.faces[..];
+        if self.options.mode == crate::Mode::Robust
+            && !self.stats.swallowed_component
+            && region_shape(topo, region).misoriented_edges == 0
+        {
+            let uv = |v: &u32| {
+                let [s, t] = self.vertex_uv[self.vertices.binary_search(v).expect("tagged face's vertex")];
+                DVec2::new(f64::from(s), f64::from(t))
+            };
+            for (f, l) in self.face_levels() {
+                let p: Vec<DVec2> = topo.face(f).iter().map(uv).collect();
+                let area: f64 = (0..p.len()).map(|j| p[j].perp_dot(p[(j + 1) % p.len()])).sum();
+                // Zero is a collapse below float32 resolution (Tutte's embedding of a region
+                // that is a whole closed surface but one face), not a fold.
+                if area < 0.0 {
+                    return err(l, format!("face {f} is folded in vertex_uv (signed area {area:e})"));
+                }
             }
         }
         // Per-vertex outputs agree with the faces.

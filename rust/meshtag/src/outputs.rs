@@ -1,6 +1,7 @@
 //! What a tag returns (ALGORITHM.md, "Outputs"), and the derived per-vertex data.
 
 use glam::{DVec2, DVec3};
+use rustc_hash::FxHashMap;
 
 /// One corner of a level box `B^i`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -16,6 +17,8 @@ pub struct Anchor {
 /// The result of one tag: faces grouped by level, each level in counter-clockwise order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tagging {
+    /// The options the tag ran with.
+    pub options: crate::TagOptions,
     /// The seed face the tag started from.
     pub seed_face: u32,
     /// The number of levels asked for.
@@ -37,7 +40,9 @@ pub struct Tagging {
     /// Per entry of `vertices`: chart coordinates (seed centre at the origin, x along `p0 -> p1`).
     pub vertex_chart: Vec<DVec2>,
     /// Per entry of `vertices`: chart coordinates mapped so that `B^levels_reached` fills the
-    /// unit square (`p0 -> (0,0)`, `p1 -> (1,0)`, `p2 -> (1,1)`, `p3 -> (0,1)`).
+    /// unit square (`p0 -> (0,0)`, `p1 -> (1,0)`, `p2 -> (1,1)`, `p3 -> (0,1)`). In robust mode
+    /// no region face is folded (non-positive area) in this map: where the chart folds, the
+    /// vertices round the fold are relaxed (see `stats.uv`).
     pub vertex_uv: Vec<[f32; 2]>,
     /// Centre of the seed quad, the chart's origin.
     pub seed_center: DVec3,
@@ -62,6 +67,8 @@ pub struct TagStats {
     pub deferred: u32,
     /// The region closed up a whole closed component.
     pub swallowed_component: bool,
+    /// How the wound UV was made flip-free.
+    pub uv: UvRepair,
 }
 
 impl Tagging {
@@ -75,4 +82,227 @@ impl Tagging {
     pub fn face_levels(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
         (0..=self.levels_reached).flat_map(move |l| self.level(l).iter().map(move |&f| (f, l)))
     }
+}
+
+/// How the wound UV was made flip-free (robust mode): see [`flip_free_uv`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct UvRepair {
+    /// Region faces whose chart image was folded (non-positive signed area).
+    pub flipped: u32,
+    /// Vertices moved by the local repair.
+    pub moved: u32,
+    /// The local repair did not suffice: the whole region was re-embedded (Tutte, on a disk).
+    pub global: bool,
+}
+
+/// Signed area (shoelace) of a polygon given by local vertex ids, at the float32 precision the
+/// UV is handed out in (a sliver can fold by rounding alone).
+fn signed_area(uv: &[DVec2], poly: &[u32]) -> f64 {
+    let k = poly.len();
+    let at = |j: usize| uv[poly[j % k] as usize].as_vec2().as_dvec2();
+    (0..k).map(|j| at(j).perp_dot(at(j + 1))).sum::<f64>() * 0.5
+}
+
+/// Makes the wound UV of a disk-shaped region flip-free. Where the chart folds (a region that
+/// wraps round a nose by more than about 110 degrees), the vertices of the folded faces (rim
+/// vertices included) are relaxed towards the mean of their neighbours (Tutte's uniform
+/// weights), widening the neighbourhood ring by ring until no face is folded; if that fails, the whole region is re-embedded with
+/// its boundary on a circle (by arc length), which is one-to-one by Floater's theorem for a
+/// triangulated disk (polygons are fan-triangulated). `faces` are the region's faces as local
+/// vertex lists; `uv` is changed in place. O(region · iterations).
+pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
+    let n = uv.len();
+    let flipped_faces = |uv: &[DVec2]| faces.iter().filter(|p| signed_area(uv, p) <= 0.0).count();
+    let flipped = flipped_faces(uv) as u32;
+    let mut report = UvRepair { flipped, ..Default::default() };
+    if flipped == 0 {
+        return report;
+    }
+    // Neighbours by polygon edges, and boundary edges (one region face).
+    let mut edges: FxHashMap<(u32, u32), u32> = FxHashMap::default();
+    for p in faces {
+        for j in 0..p.len() {
+            let (a, b) = (p[j], p[(j + 1) % p.len()]);
+            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut boundary = vec![false; n];
+    for (&(a, b), &count) in &edges {
+        neighbours[a as usize].push(b);
+        neighbours[b as usize].push(a);
+        if count == 1 {
+            boundary[a as usize] = true;
+            boundary[b as usize] = true;
+        }
+    }
+    for list in &mut neighbours {
+        list.sort_unstable(); // deterministic sweeps
+    }
+    let relax = |uv: &mut [DVec2], free: &[u32], sweeps: usize| {
+        for _ in 0..sweeps {
+            for &v in free {
+                let nb = &neighbours[v as usize];
+                uv[v as usize] = nb.iter().map(|&w| uv[w as usize]).sum::<DVec2>() / nb.len() as f64;
+            }
+        }
+    };
+    // Local repair: the interior vertices of the folded faces, widened ring by ring.
+    let original: Vec<DVec2> = uv.to_vec();
+    let mut in_free = vec![false; n];
+    let mut free: Vec<u32> = Vec::new();
+    // Folds sit mostly at the rim of a region that wraps round a nose: rim vertices may move
+    // too (towards their neighbours, which pulls the rim in where it folded over).
+    for p in faces.iter().filter(|p| signed_area(uv, p) <= 0.0) {
+        for &v in p {
+            if !std::mem::replace(&mut in_free[v as usize], true) {
+                free.push(v);
+            }
+        }
+    }
+    for _ in 0..LOCAL_ROUNDS {
+        free.sort_unstable();
+        relax(uv, &free, LOCAL_SWEEPS);
+        if flipped_faces(uv) == 0 {
+            report.moved = free.len() as u32;
+            return report;
+        }
+        let ring: Vec<u32> = free.iter().flat_map(|&v| neighbours[v as usize].iter().copied()).collect();
+        for w in ring {
+            if !std::mem::replace(&mut in_free[w as usize], true) {
+                free.push(w);
+            }
+        }
+    }
+    // Global: Tutte embedding with the boundary loop on a circle. Impossible for a region
+    // that is not consistently oriented: then the local relaxation is the best there is.
+    let relaxed: Vec<DVec2> = uv.to_vec();
+    uv.copy_from_slice(&original);
+    if tutte_on_circle(faces, positions, &neighbours, &boundary, &edges, uv) {
+        report.global = true;
+        report.moved = n as u32;
+    } else {
+        uv.copy_from_slice(&relaxed);
+        report.moved = free.len() as u32;
+    }
+    report
+}
+
+/// Local repair rounds (each widens the free set by one ring) and Gauss-Seidel sweeps per round.
+const LOCAL_ROUNDS: usize = 6;
+const LOCAL_SWEEPS: usize = 40;
+
+/// Tutte's embedding of a disk: the boundary loop on the circle of radius 1/2 round (1/2, 1/2)
+/// by 3-D arc length, every interior vertex the mean of its neighbours (conjugate gradients on
+/// the uniform Laplacian). Returns false if the region has no single boundary loop.
+fn tutte_on_circle(
+    faces: &[Vec<u32>],
+    positions: &[DVec3],
+    neighbours: &[Vec<u32>],
+    boundary: &[bool],
+    edges: &FxHashMap<(u32, u32), u32>,
+    uv: &mut [DVec2],
+) -> bool {
+    let n = uv.len();
+    // Boundary half-edges in the faces' winding: the region lies on their left.
+    let mut next = vec![u32::MAX; n];
+    let mut count = 0;
+    for p in faces {
+        for j in 0..p.len() {
+            let (a, b) = (p[j], p[(j + 1) % p.len()]);
+            if edges[&(a.min(b), a.max(b))] == 1 {
+                if next[a as usize] != u32::MAX {
+                    return false; // a pinch: not a disk
+                }
+                next[a as usize] = b;
+                count += 1;
+            }
+        }
+    }
+    let Some(start) = (0..n).find(|&v| next[v] != u32::MAX) else { return false };
+    let mut loop_: Vec<u32> = vec![start as u32];
+    while loop_.len() <= count {
+        let v = next[*loop_.last().expect("non-empty") as usize];
+        if v == start as u32 {
+            break;
+        }
+        if v == u32::MAX {
+            return false;
+        }
+        loop_.push(v);
+    }
+    if loop_.len() != count || loop_.len() < 3 {
+        return false;
+    }
+    let lengths: Vec<f64> = (0..loop_.len())
+        .map(|k| positions[loop_[k] as usize].distance(positions[loop_[(k + 1) % loop_.len()] as usize]))
+        .collect();
+    let total: f64 = lengths.iter().sum();
+    let mut at = 0.0;
+    for (k, &v) in loop_.iter().enumerate() {
+        // Mostly arc length, partly uniform: strictly increasing even across coincident
+        // vertices (a zero-length boundary edge), so no boundary triangle is degenerate.
+        let uniform = k as f64 / loop_.len() as f64;
+        let t = if total > 0.0 { 0.9 * at / total + 0.1 * uniform } else { uniform };
+        let a = std::f64::consts::TAU * t;
+        uv[v as usize] = DVec2::new(0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin());
+        at += lengths[k];
+    }
+    // Conjugate gradients on L x = b for the interior (both coordinates at once).
+    let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
+    let apply = |x: &[DVec2], out: &mut [DVec2]| {
+        for &v in &interior {
+            let mut s = x[v] * neighbours[v].len() as f64;
+            for &w in &neighbours[v] {
+                if !boundary[w as usize] {
+                    s -= x[w as usize];
+                }
+            }
+            out[v] = s;
+        }
+    };
+    let mut b = vec![DVec2::ZERO; n];
+    for &v in &interior {
+        b[v] = neighbours[v].iter().filter(|&&w| boundary[w as usize]).map(|&w| uv[w as usize]).sum();
+    }
+    let mut x: Vec<DVec2> = uv.to_vec();
+    let mut ax = vec![DVec2::ZERO; n];
+    apply(&x, &mut ax);
+    let mut r = vec![DVec2::ZERO; n];
+    for &v in &interior {
+        r[v] = b[v] - ax[v];
+    }
+    let mut p = r.clone();
+    let dot = |a: &[DVec2], b: &[DVec2], i: &[usize]| -> DVec2 { i.iter().map(|&v| a[v] * b[v]).sum() };
+    let mut rr = dot(&r, &r, &interior);
+    let b_norm = dot(&b, &b, &interior).max_element().max(f64::MIN_POSITIVE);
+    let mut ap = vec![DVec2::ZERO; n];
+    for _ in 0..(4 * interior.len() + 100) {
+        if rr.max_element() <= 1e-26 * b_norm {
+            break;
+        }
+        apply(&p, &mut ap);
+        let pap = dot(&p, &ap, &interior);
+        let alpha = DVec2::new(
+            if pap.x > 0.0 { rr.x / pap.x } else { 0.0 },
+            if pap.y > 0.0 { rr.y / pap.y } else { 0.0 },
+        );
+        for &v in &interior {
+            x[v] += alpha * p[v];
+            r[v] -= alpha * ap[v];
+        }
+        let rr_new = dot(&r, &r, &interior);
+        let beta = DVec2::new(
+            if rr.x > 0.0 { rr_new.x / rr.x } else { 0.0 },
+            if rr.y > 0.0 { rr_new.y / rr.y } else { 0.0 },
+        );
+        for &v in &interior {
+            p[v] = r[v] + beta * p[v];
+        }
+        rr = rr_new;
+    }
+    for &v in &interior {
+        uv[v] = x[v];
+    }
+    true
 }

@@ -5,6 +5,7 @@ use glam::{DVec2, DVec3};
 
 use crate::chart::Chart;
 use crate::leveling::{MANY_MATES, NO_MATE, Patch, Quad, Ring, candidates, snap_anchors};
+use crate::outputs::flip_free_uv;
 use crate::seed::{SeedQuad, seed_quad};
 use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tagging, Topology};
 
@@ -574,14 +575,39 @@ impl<'a> Tagger<'a> {
             .collect();
         vert_level.sort_unstable_by_key(|e| e.0);
         let last = self.boxes.last().expect("B^0 exists");
-        let uv_of = |q: DVec2| {
-            let (s, t) = inverse_bilinear(last, q);
-            [s as f32, t as f32]
-        };
+        let mut uv: Vec<DVec2> = vert_level
+            .iter()
+            .map(|e| {
+                let (s, t) = inverse_bilinear(last, self.chart.uv[e.1 as usize]);
+                DVec2::new(s, t)
+            })
+            .collect();
         let mut stats = self.stats;
+        if self.opts.mode == Mode::Robust && !stats.swallowed_component {
+            // Region faces as indices into `vert_level`.
+            let mut slot = vec![u32::MAX; self.patch.verts.len()];
+            for (k, e) in vert_level.iter().enumerate() {
+                slot[e.1 as usize] = k as u32;
+            }
+            let poly = |lf: u32| -> Vec<u32> {
+                self.patch.face_corners(lf as usize).iter().map(|&lv| slot[lv as usize]).collect()
+            };
+            // Most tags fold nothing: look before building the repair's inputs.
+            let folded = |lf: u32| {
+                let cs = self.patch.face_corners(lf as usize);
+                let at = |j: usize| uv[slot[cs[j % cs.len()] as usize] as usize].as_vec2().as_dvec2();
+                (0..cs.len()).map(|j| at(j).perp_dot(at(j + 1))).sum::<f64>() <= 0.0
+            };
+            if self.levels.iter().flatten().any(|&lf| folded(lf)) {
+                let polys: Vec<Vec<u32>> = self.levels.iter().flatten().map(|&lf| poly(lf)).collect();
+                let positions: Vec<DVec3> = vert_level.iter().map(|e| self.topo.position(e.0)).collect();
+                stats.uv = flip_free_uv(&polys, &positions, &mut uv);
+            }
+        }
         stats.patch_faces = self.patch.faces.len() as u32;
         stats.patch_vertices = self.patch.verts.len() as u32;
         Tagging {
+            options: self.opts,
             seed_face: self.seed.level0[0],
             levels_requested: requested,
             faces,
@@ -592,7 +618,7 @@ impl<'a> Tagger<'a> {
             vertices: vert_level.iter().map(|e| e.0).collect(),
             vertex_levels: vert_level.iter().map(|e| e.2).collect(),
             vertex_chart: vert_level.iter().map(|e| self.chart.uv[e.1 as usize]).collect(),
-            vertex_uv: vert_level.iter().map(|e| uv_of(self.chart.uv[e.1 as usize])).collect(),
+            vertex_uv: uv.iter().map(|p| [p.x as f32, p.y as f32]).collect(),
             seed_center: self.seed.center,
             seed_normal: self.seed.normal,
             stats,

@@ -68,3 +68,20 @@ fn spot() {
 fn suzanne() {
     run("suzanne.obj");
 }
+
+/// The nose of the bust: a level-6 region wraps round it by more than 110 degrees and the
+/// exponential map folds there (docs/evaluation.md); the wound UV must not.
+#[test]
+fn wound_uv_does_not_fold_where_the_chart_does() {
+    let topo = load_obj("nefertiti.obj").topology();
+    let (mut folded, mut global) = (0, 0);
+    for (face, levels) in [(5342, 3), (5342, 6), (5891, 6), (77263, 6), (1170, 6)] {
+        let tag = topo.tag(face, levels, &TagOptions::default()).unwrap();
+        tag.check(&topo).unwrap_or_else(|e| panic!("face {face} levels {levels}: {e}"));
+        folded += tag.stats.uv.flipped;
+        global += u32::from(tag.stats.uv.global);
+        println!("face {face} levels {levels}: {:?}", tag.stats.uv);
+    }
+    assert!(folded > 0, "the chart folded nowhere: this test no longer shows the repair");
+    let _ = global;
+}
