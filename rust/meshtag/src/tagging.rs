@@ -241,21 +241,32 @@ impl<'a> Tagger<'a> {
     /// Grows the patch ring by ring until no frontier vertex lies in `quad` or within `radius`
     /// of one of its corners, or the component is used up (ML step 1).
     fn grow_to_cover(&mut self, quad: &Quad, radius: f64) {
+        // Per local vertex: 0 not judged yet, 1 in the box or a corner disc, 2 outside. A
+        // vertex is judged once per call, however many steps the frontier takes round it.
+        let mut judged: Vec<u8> = Vec::new();
         loop {
-            // The box itself, and discs of the snap radius round its corners (where anchors are
-            // looked for); not the whole box widened, which would grow a ring too many.
+            judged.resize(self.patch.verts.len(), 0);
             let (chart, tol, planar, up) =
                 (&self.chart, self.tol, self.opts.chart == ChartKind::Planar, self.seed.normal);
-            let wanted = |lv: u32| {
-                let (x, n) = (chart.uv[lv as usize], chart.normal(lv as usize));
-                (!planar || faces_up(n, up))
-                    && (quad.contains(x, tol) || quad.0.iter().any(|c| c.distance(x) <= radius))
-            };
-            if !self.patch.frontier.iter().any(|&lv| wanted(lv)) || self.patch.exhausted {
+            let mut any = false;
+            for &lv in &self.patch.frontier {
+                let j = &mut judged[lv as usize];
+                if *j == 0 {
+                    // The box itself, and discs of the snap radius round its corners (where
+                    // anchors are looked for); not the whole box widened, which would grow a
+                    // ring too many.
+                    let (x, n) = (chart.uv[lv as usize], chart.normal(lv as usize));
+                    let inside = (!planar || faces_up(n, up))
+                        && (quad.contains(x, tol) || quad.0.iter().any(|c| c.distance(x) <= radius));
+                    *j = if inside { 1 } else { 2 };
+                }
+                any |= *j == 1;
+            }
+            if !any || self.patch.exhausted {
                 return;
             }
             // Grow only where the box is not covered yet: the patch hugs the box.
-            let first = self.patch.grow(self.topo, wanted);
+            let first = self.patch.grow(self.topo, |lv| judged[lv as usize] == 1);
             self.chart.extend(self.topo, &self.patch, first);
             self.open.extend(self.open_seen as u32..self.patch.verts.len() as u32);
             self.open_seen = self.patch.verts.len();
@@ -540,8 +551,18 @@ impl<'a> Tagger<'a> {
         let mut order: Vec<u32> = keyed.into_iter().map(|k| k.2).collect();
         // A level that does not go all the way round (a border, or faces that earlier levels'
         // pass 2 already took) starts after its gap, so that it still walks counter-clockwise.
-        let angles: Vec<f64> =
-            order.iter().map(|&lf| self.centroid(lf as usize)).map(|c| c.y.atan2(c.x)).collect();
+        // A face in each of the eight octants leaves no gap wider than a quarter turn: the usual
+        // case, decided without an arc tangent.
+        let centroids: Vec<DVec2> = order.iter().map(|&lf| self.centroid(lf as usize)).collect();
+        let mut octants = 0u8;
+        for c in &centroids {
+            let o = (u8::from(c.y < 0.0) << 2) | (u8::from(c.x < 0.0) << 1) | u8::from(c.x.abs() < c.y.abs());
+            octants |= 1 << o;
+        }
+        if octants == u8::MAX {
+            return order;
+        }
+        let angles: Vec<f64> = centroids.iter().map(|c| c.y.atan2(c.x)).collect();
         if let Some(end) = widest_gap_end(&angles, MIN_GAP) {
             let rel: Vec<f64> = angles.iter().map(|a| (a - end).rem_euclid(std::f64::consts::TAU)).collect();
             let n = rel.len();

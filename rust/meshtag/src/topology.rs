@@ -143,7 +143,13 @@ impl Topology {
     /// Newell normal of face `f`, not normalised: its length is twice the face's area, zero for
     /// a degenerate face. O(face size).
     pub fn face_area_normal(&self, f: u32) -> DVec3 {
-        newell(self.face(f).iter().map(|&v| self.position(v)))
+        match *self.face(f) {
+            [a, b, c] => {
+                let p = self.position(a);
+                (self.position(b) - p).cross(self.position(c) - p)
+            }
+            ref vs => newell(vs.iter().map(|&v| self.position(v))),
+        }
     }
 
     /// Unit normal of face `f`, or zero for a degenerate face.
