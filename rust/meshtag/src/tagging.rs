@@ -243,9 +243,9 @@ impl<'a> Tagger<'a> {
     fn grow_to_cover(&mut self, quad: &Quad, radius: f64) {
         // Per local vertex: 0 not judged yet, 1 in the box or a corner disc, 2 outside. A
         // vertex is judged once per call, however many steps the frontier takes round it.
-        let mut judged: Vec<u8> = Vec::new();
+        let mut judged = vec![0u8; self.patch.verts.len()];
         loop {
-            judged.resize(self.patch.verts.len(), 0);
+            judged.resize(self.patch.verts.len(), 0); // new vertices since the last step
             let (chart, tol, planar, up) =
                 (&self.chart, self.tol, self.opts.chart == ChartKind::Planar, self.seed.normal);
             let mut any = false;
