@@ -1,0 +1,146 @@
+"""Benchmark of the native API (not a test): topology build against numpy, and tag cost.
+
+1. `meshtag.Topology.from_triangles` on a ~1M-triangle mesh (a 708 x 708-cell grid, jittered,
+   faces shuffled) against numpy building the same vertex -> face CSR (stable argsort of the
+   corners + bincount/cumsum offsets), in the same run. meshtag also validates the mesh
+   (index range, repeated vertices, finite positions); numpy does not.
+2. `topo.tag(face, L)` for L = 8, 16, 32 on a ~100k-face and a ~1M-face mesh of the same kind,
+   seeds near the middle; the ratio 1M / 100k shows whether a tag costs O(region), not O(n).
+
+Medians over repeats (and over seeds for tags). Prints markdown tables.
+
+    .venv/bin/python bench/bench_native.py [--repeats 7] [--seeds 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shlex
+import statistics
+import sys
+import time
+
+import numpy as np
+
+import meshtag
+
+
+def grid_mesh(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """n x n cells, two triangles each, positions jittered, faces in random order."""
+    rng = np.random.default_rng(seed)
+    j, i = np.mgrid[0 : n + 1, 0 : n + 1]
+    pos = np.stack([i.ravel(), j.ravel(), np.zeros(i.size)], axis=1).astype(np.float64)
+    pos[:, :2] += rng.uniform(-0.3, 0.3, (pos.shape[0], 2))
+    cj, ci = np.mgrid[0:n, 0:n]
+    a = (cj * (n + 1) + ci).ravel()
+    tris = np.stack(
+        [np.stack([a, a + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + n + 1], 1)], 1
+    ).reshape(-1, 3)
+    tris = tris[rng.permutation(len(tris))].astype(np.uint32)
+    return pos, tris
+
+
+def middle_seeds(pos: np.ndarray, tris: np.ndarray, n: int, count: int, seed: int) -> list[int]:
+    """`count` faces whose centroid lies within 5% of the grid's size from its centre."""
+    centroids = pos[tris].mean(axis=1)[:, :2]
+    near = np.flatnonzero(np.abs(centroids - n / 2).max(axis=1) < 0.05 * n)
+    return np.random.default_rng(seed).choice(near, size=count, replace=False).tolist()
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def numpy_csr(tris: np.ndarray, num_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    corners = tris.ravel()
+    order = np.argsort(corners, kind="stable")
+    vertex_faces = (order // 3).astype(np.uint32)
+    offsets = np.zeros(num_vertices + 1, np.int64)
+    np.cumsum(np.bincount(corners, minlength=num_vertices), out=offsets[1:])
+    return offsets, vertex_faces
+
+
+def ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.2f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7, help="repeats per build timing (>= 7)")
+    parser.add_argument("--seeds", type=int, default=15, help="seeds per tag timing")
+    args = parser.parse_args()
+    repeats = max(args.repeats, 7)
+
+    command = " ".join(shlex.quote(a) for a in [os.path.relpath(sys.executable), *sys.argv])
+    print("# meshtag native benchmark\n")
+    print(f"Command: `{command}`  ")
+    print(
+        f"meshtag {meshtag.__version__}, numpy {np.__version__}, Python "
+        f"{platform.python_version()}, {os.cpu_count()} CPUs ({platform.machine()})\n"
+    )
+
+    # 1. Topology build against numpy's CSR.
+    n_big = 708
+    pos, tris = grid_mesh(n_big, seed=1)
+    nv = len(pos)
+    offsets, vertex_faces = numpy_csr(tris, nv)
+    topo = meshtag.Topology.from_triangles(pos, tris)
+    assert topo.num_faces == len(tris) and topo.num_vertices == nv
+    assert offsets[-1] == 3 * len(tris) and len(vertex_faces) == 3 * len(tris)
+    t_core = median_time(lambda: meshtag.Topology.from_triangles(pos, tris), repeats)
+    tris64 = tris.astype(np.int64)
+    t_core_i64 = median_time(lambda: meshtag.Topology.from_triangles(pos, tris64), repeats)
+    t_numpy = median_time(lambda: numpy_csr(tris, nv), repeats)
+    print(f"## Topology build: {len(tris):,} triangles, {nv:,} vertices (median of {repeats})\n")
+    print("| what | ms | ratio to numpy |")
+    print("|---|---:|---:|")
+    print(f"| numpy CSR (stable argsort + bincount/cumsum) | {ms(t_numpy)} | 1.00 |")
+    print(
+        "| `meshtag.Topology.from_triangles` (float64, uint32) | "
+        f"{ms(t_core)} | {t_core / t_numpy:.2f} |"
+    )
+    print(
+        "| `meshtag.Topology.from_triangles` (float64, int64: converted) | "
+        f"{ms(t_core_i64)} | {t_core_i64 / t_numpy:.2f} |"
+    )
+    print()
+
+    # 2. Tag cost against mesh size.
+    n_small = 224
+    meshes = {"100k": (n_small, grid_mesh(n_small, seed=2)), "1M": (n_big, (pos, tris))}
+    results: dict[tuple[str, int], float] = {}
+    regions: dict[tuple[str, int], float] = {}
+    levels = [8, 16, 32]
+    for name, (n, (p, t)) in meshes.items():
+        topology = meshtag.Topology.from_triangles(p, t)
+        seeds = middle_seeds(p, t, n, args.seeds, seed=3)
+        for level in levels:
+            times, sizes = [], []
+            for f in seeds:
+                topology.tag(f, level)  # warm the caches for this seed
+                times.append(median_time(lambda f=f, lv=level, t=topology: t.tag(f, lv), 3))
+                sizes.append(len(topology.tag(f, level).faces))
+            results[name, level] = statistics.median(times)
+            regions[name, level] = statistics.median(sizes)
+    f100k = 2 * n_small * n_small
+    f1m = 2 * n_big * n_big
+    print(
+        f"## `topo.tag(face, L)`: {f100k:,} vs {f1m:,} faces "
+        f"(median over {args.seeds} seeds near the middle, each the median of 3)\n"
+    )
+    print("| L | region faces | 100k: ms | 1M: ms | 1M / 100k |")
+    print("|---:|---:|---:|---:|---:|")
+    for level in levels:
+        a, b = results["100k", level], results["1M", level]
+        print(f"| {level} | {regions['1M', level]:,.0f} | {ms(a)} | {ms(b)} | {b / a:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

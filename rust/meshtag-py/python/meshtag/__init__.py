@@ -1,0 +1,10 @@
+"""meshtag: irregular mesh tagging for wound synthesis.
+
+The public face of the Rust core: build a :class:`Topology` once per mesh, then
+:meth:`Topology.tag` a seed face to get its faces level by level as a :class:`Tag`.
+Every bad input raises :class:`MeshError` (a ``ValueError``) with a message naming the problem.
+"""
+
+from ._native import MeshError, Tag, Topology, __version__
+
+__all__ = ["MeshError", "Tag", "Topology", "__version__"]

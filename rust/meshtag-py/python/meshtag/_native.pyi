@@ -1,0 +1,131 @@
+"""Typed stub of ``meshtag._native``, the pyo3 module behind the ``meshtag`` package."""
+
+from typing import Literal, TypedDict, final
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Mode = Literal["robust", "faithful"]
+Chart = Literal["exp", "planar"]
+Shape = Literal["square", "seed"]
+
+class MeshError(ValueError):
+    """A mesh or a tag request was rejected; the message names the problem."""
+
+class TagStats(TypedDict):
+    patch_faces: int
+    patch_vertices: int
+    rings: int
+    safety_net_faces: int
+    deferred: int
+    swallowed_component: bool
+    uv_flipped: int
+    uv_moved: int
+    uv_global: bool
+
+@final
+class Topology:
+    """A validated polygon mesh with its vertex -> face adjacency.
+
+    Immutable and safe to share across threads. Built in O(n) with the GIL released.
+    Positions are float32 or float64 ``(N, 3)``; index arrays any integer dtype.
+    """
+
+    def __init__(
+        self,
+        positions: npt.ArrayLike,
+        face_offsets: npt.ArrayLike,
+        face_vertices: npt.ArrayLike,
+    ) -> None:
+        """Polygons as Blender stores them: face ``f`` is
+        ``face_vertices[face_offsets[f]:face_offsets[f + 1]]``, counter-clockwise.
+
+        Raises MeshError on a bad shape or dtype, an index out of range, bad offsets, a face
+        with fewer than 3 vertices, a non-finite position or an empty mesh.
+        """
+
+    @staticmethod
+    def from_triangles(positions: npt.ArrayLike, triangles: npt.ArrayLike) -> Topology:
+        """A triangle mesh given as ``(F, 3)`` vertex indices."""
+
+    @property
+    def num_faces(self) -> int: ...
+    @property
+    def num_vertices(self) -> int: ...
+    def tag(
+        self,
+        face: int,
+        levels: int,
+        mode: Mode = "robust",
+        chart: Chart = "exp",
+        shape: Shape = "square",
+        aspect: float = 1.0,
+        angle: float = 0.0,
+    ) -> Tag:
+        """Tags the faces around ``face`` up to ``levels`` levels. O(region), GIL released.
+
+        Raises MeshError for a face out of range, negative levels, an unknown mode, chart
+        or shape, ``aspect <= 0`` or a non-finite ``angle``.
+        """
+
+@final
+class Tag:
+    """The result of one tag: faces grouped by level, each level in counter-clockwise order."""
+
+    @property
+    def seed_face(self) -> int: ...
+    @property
+    def faces(self) -> npt.NDArray[np.uint32]:
+        """(k,) tagged faces, level 0 first, each level in its order."""
+    @property
+    def level_offsets(self) -> npt.NDArray[np.uint32]:
+        """(levels_reached + 2,): level l is faces[level_offsets[l]:level_offsets[l + 1]]."""
+    @property
+    def levels_requested(self) -> int: ...
+    @property
+    def levels_reached(self) -> int:
+        """The highest level that holds faces (<= levels_requested)."""
+    @property
+    def hit_boundary(self) -> bool:
+        """A mesh border or the end of the connected component stopped growth."""
+    @property
+    def anchor_vertices(self) -> npt.NDArray[np.int64]:
+        """(levels_reached + 1, 4) anchor vertex of each box corner, -1 where virtual."""
+    @property
+    def anchor_points(self) -> npt.NDArray[np.float32]:
+        """(levels_reached + 1, 4, 3) anchor positions in space."""
+    @property
+    def anchor_chart(self) -> npt.NDArray[np.float64]:
+        """(levels_reached + 1, 4, 2) anchor positions in the chart."""
+    @property
+    def vertices(self) -> npt.NDArray[np.uint32]:
+        """(m,) vertices of tagged faces, increasing."""
+    @property
+    def vertex_levels(self) -> npt.NDArray[np.uint32]:
+        """(m,) lowest level of each vertex's tagged faces."""
+    @property
+    def vertex_uv(self) -> npt.NDArray[np.float32]:
+        """(m, 2) chart coordinates with B^levels_reached mapped onto the unit square."""
+    @property
+    def vertex_chart(self) -> npt.NDArray[np.float64]:
+        """(m, 2) chart coordinates, seed centre at the origin."""
+    @property
+    def seed_center(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def seed_normal(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def stats(self) -> TagStats: ...
+    def face_levels(self) -> npt.NDArray[np.uint32]:
+        """(k,) the level of each entry of ``faces``."""
+    def check(self) -> None:
+        """Runs the core's invariant checker (disk, nesting, order of every region).
+
+        Raises RuntimeError naming the broken promise (a bug in meshtag, not in the input).
+        """
+    def level(self, l: int) -> npt.NDArray[np.uint32]:  # noqa: E741
+        """The faces of level ``l`` (a view into ``faces``); IndexError past levels_reached."""
+
+def _panic_for_test() -> None:
+    """Panics inside Rust; the panic surfaces as RuntimeError. For the test suite only."""
