@@ -277,10 +277,12 @@ impl Quad {
         self.is_strictly_convex(tol) && inner.0.iter().all(|&c| self.strictly_contains(c, tol))
     }
 
-    /// The largest interior angle (radians); near pi for a quad that is almost a triangle.
-    pub fn max_corner_angle(&self) -> f64 {
+    /// The smallest and largest interior angles (radians).
+    pub fn corner_angle_range(&self) -> (f64, f64) {
         let c = &self.0;
-        (0..4).map(|d| (c[(d + 3) % 4] - c[d]).angle_to(c[(d + 1) % 4] - c[d]).abs()).fold(0.0, f64::max)
+        (0..4)
+            .map(|d| (c[(d + 3) % 4] - c[d]).angle_to(c[(d + 1) % 4] - c[d]).abs())
+            .fold((f64::MAX, 0.0), |(lo, hi), a| (lo.min(a), hi.max(a)))
     }
 
     /// Mean of the corners.

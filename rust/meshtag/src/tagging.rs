@@ -11,8 +11,9 @@ use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tag
 
 /// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
 const REL_TOL: f64 = 1e-9;
-/// The largest interior angle a seed quad may have for `Shape::Seed` (160 degrees).
-const MAX_SEED_CORNER_ANGLE: f64 = 160.0 * std::f64::consts::PI / 180.0;
+/// The interior angles a seed quad may have for `Shape::Seed`: 30 to 150 degrees.
+const MIN_SEED_CORNER_ANGLE: f64 = 30.0 * std::f64::consts::PI / 180.0;
+const MAX_SEED_CORNER_ANGLE: f64 = 150.0 * std::f64::consts::PI / 180.0;
 /// Snap radius of an anchor, as a fraction of its anchor vector's length.
 const SNAP_FRACTION: f64 = 1.0 / 3.0;
 /// An angular gap wider than this (a quarter turn) means a level does not go round.
@@ -116,12 +117,15 @@ impl<'a> Tagger<'a> {
         });
         let seed_box = Quad::new(q);
         let scale = q.iter().map(|p| p.length()).fold(0.0, f64::max);
-        // A seed quad with a nearly straight corner (almost a triangle: a sliver mate) cannot
-        // split a ring into four sub-boxes (two anchor lines nearly coincide); it uses the
-        // square instead. Thin quads with proper corners keep their shape.
+        // A seed quad with a nearly straight or a needle corner (a sliver mate, almost a
+        // triangle) cannot split a ring into four sub-boxes: two anchor lines nearly coincide
+        // and the pinwheel skews. It uses the square instead; thin quads with proper corners
+        // keep their shape.
+        let (lo, hi) = seed_box.corner_angle_range();
         let use_seed = self.opts.shape == Shape::Seed
             && seed_box.is_strictly_convex(REL_TOL * scale)
-            && seed_box.max_corner_angle() < MAX_SEED_CORNER_ANGLE;
+            && lo >= MIN_SEED_CORNER_ANGLE
+            && hi <= MAX_SEED_CORNER_ANGLE;
         let (b0, vertices) =
             if use_seed { (seed_box, self.seed.corner_vertices) } else { (self.square_box(&q), [None; 4]) };
         self.vectors = [0, 1, 2, 3].map(|d| b0.0[d] - b0.0[(d + 2) % 4]);

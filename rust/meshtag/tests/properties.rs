@@ -8,7 +8,10 @@ mod common;
 use common::{Mesh, Rng, delaunay, jittered_grid, mixed_polygons, uv_sphere, without_faces};
 use glam::DVec3;
 use meshtag::{ChartKind, Mode, Shape, TagOptions, Topology};
+use std::hash::BuildHasher;
+
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 fn options() -> impl Strategy<Value = TagOptions> {
     (
@@ -47,8 +50,22 @@ fn check_tags(
     Ok(())
 }
 
+/// The gate runs a fixed seed, so CI is repeatable; `MESHTAG_PROPTEST_SEED=random` (or a
+/// number) explores other cases, `PROPTEST_CASES` sets how many. The seed is printed, so a
+/// failure's log names it beside proptest's minimal input.
+fn config() -> ProptestConfig {
+    let seed = match std::env::var("MESHTAG_PROPTEST_SEED").as_deref() {
+        Err(_) => 0x5eed_2026,
+        Ok("random") => std::collections::hash_map::RandomState::new().hash_one(std::process::id()),
+        Ok(n) => n.parse().expect("MESHTAG_PROPTEST_SEED must be unset, \"random\" or an integer"),
+    };
+    let cases = std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(64);
+    eprintln!("MESHTAG_PROPTEST_SEED={seed} PROPTEST_CASES={cases}");
+    ProptestConfig { cases, rng_seed: RngSeed::Fixed(seed), ..ProptestConfig::default() }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     #[test]
     fn jittered_grids_with_random_diagonals(seed: u64, opts in options(), levels in 1u32..9) {

@@ -30,3 +30,41 @@ fn delaunay_thin_seed_level_one_is_ordered() {
     println!("anchors {:?}", tag.anchors.iter().map(|a| a.map(|x| x.chart)).collect::<Vec<_>>());
     tag.check(&topo).unwrap();
 }
+
+/// The small Delaunay component of `properties.rs::several_components`, seed 6774210460368968055:
+/// level 1 stepped back by 95 degrees.
+#[test]
+fn several_components_level_one_is_ordered() {
+    use common::{jittered_grid, uv_sphere};
+    use glam::DVec3;
+    let mut rng = Rng(6774210460368968055);
+    let mut mesh = jittered_grid(12, 0.5, &mut rng, |_, _| 0.0);
+    let mut sphere = uv_sphere(6, 8, 1.5);
+    for p in &mut sphere.positions {
+        *p += DVec3::new(6.0, 6.0, 3.0);
+    }
+    mesh.append(&sphere);
+    mesh.append(&delaunay(80, 4.0, &mut rng));
+    let topo = mesh.topology();
+    let face = (0..6).map(|_| rng.below(topo.num_faces()) as u32).find(|&f| f == 452).expect("drawn");
+    let opts =
+        TagOptions { mode: Mode::Robust, chart: ChartKind::Exp, shape: Shape::Seed, aspect: 0.4, angle: 0.0 };
+    let tag = topo.tag(face, 1, &opts).unwrap();
+    for l in 0..=tag.levels_reached {
+        let c: Vec<(i32, f32, f32)> = tag
+            .level(l)
+            .iter()
+            .map(|&f| {
+                let c = tag.chart_centroid(&topo, f);
+                (c.y.atan2(c.x).to_degrees() as i32, c.x as f32, c.y as f32)
+            })
+            .collect();
+        println!("level {l}: {c:?}");
+    }
+    println!(
+        "anchors {:?}",
+        tag.anchors.iter().map(|a| a.map(|x| (x.chart.x as f32, x.chart.y as f32))).collect::<Vec<_>>()
+    );
+    println!("hit_boundary {}", tag.hit_boundary);
+    tag.check(&topo).unwrap();
+}
