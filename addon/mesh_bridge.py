@@ -20,6 +20,26 @@ changes connectivity changes one of the compared arrays, so the cache rebuilds. 
 offsets are not compared: with the corner list and all three counts unchanged, the faces can
 only have been re-split in place, which no Blender tool does; for all-triangle meshes offsets
 are derived (3 per face) and exact anyway.
+
+Edit Mode trust
+---------------
+Reading the edit BMesh costs a conversion (``to_mesh()``: ~15 ms at 100k faces, ~0.15 s at
+1M) each time its geometry was tagged for update -- and the add-on's own writes tag it. So in Edit
+Mode a cached ``MeshData`` is *trusted* without re-reading while Blender has reported no
+geometry update of the mesh since the add-on last read or wrote it (``_TRUSTED``). Every
+notified edit (tools, transforms, ``bmesh.update_edit_mesh``, modifier changes) reaches the
+``depsgraph_update_post`` handler as an update with ``is_updated_geometry``, and the handler
+forgets the mesh. Each lookup first flushes pending updates (``evaluated_depsgraph_get()``:
+an edit made just before reaches the handler then), and every Edit Mode write ends by
+flushing its own update and trusting the mesh again (``trust``): between the lookup's flush
+and the write's flush only the add-on ran. Undo, redo, file load and frame changes forget
+everything. The vertex and face counts of the edit BMesh are compared too (O(1)), which also
+catches a topology change made through ``bmesh`` without ``update_edit_mesh``; a vertex moved
+through ``bmesh`` without ``update_edit_mesh`` (which the viewport does not show either) is
+not seen until the next notified edit.
+Blender tags the object's geometry itself after every change of an add-on property with an
+update callback (the sidebar settings), after the callback has run; that tag cannot be told
+from an edit made at the same moment, so the change after a sidebar change re-reads.
 """
 
 from __future__ import annotations
@@ -53,12 +73,36 @@ class MeshData:
 
 
 _CACHE: dict[int, MeshData] = {}
-_STATS = {"builds": 0, "hits": 0}
+_STATS = {"builds": 0, "hits": 0, "trusted": 0}
+# mesh key -> the cached MeshData the edit BMesh is known to equal (no geometry update since)
+_TRUSTED: dict[int, MeshData] = {}
+
+
+# mesh key -> the Python wrapper of its edit BMesh, kept alive on purpose: while a wrapper
+# exists, BMesh keeps one pointer slot per element for the element wrappers (a custom data
+# layer); freeing the wrapper removes those layers and the next access adds them again, each
+# time reallocating every vertex, face and corner block (~10 ms at 100k faces). Blender
+# invalidates the wrapper itself when the edit BMesh goes (leaving Edit Mode, undo).
+_BMESH: dict[int, object] = {}
 
 
 def clear_cache() -> None:
-    """Forget every cached topology (on unregister and on file load)."""
+    """Forget every cached topology (on unregister, file load, undo and redo).
+
+    Also removes the depsgraph handlers; the next Edit Mode lookup installs them again."""
     _CACHE.clear()
+    _TRUSTED.clear()
+    _BMESH.clear()
+    _uninstall()
+
+
+def edit_bmesh(mesh):
+    """``bmesh.from_edit_mesh(mesh)``, with the wrapper kept alive (see ``_BMESH``)."""
+    import bmesh
+
+    bm = bmesh.from_edit_mesh(mesh)  # the existing wrapper while one is alive
+    _BMESH[mesh.session_uid] = bm
+    return bm
 
 
 def cache_stats() -> dict[str, int]:
@@ -130,26 +174,101 @@ def topology(mesh, key: int | None = None) -> MeshData:
 # and ~0.7 s at 1M. The evaluated object's ``to_mesh()`` converts the edit BMesh once per
 # change (Blender keeps the result until the next edit) and its attributes read in bulk. That is
 # the edit BMesh as it is only while no modifier is shown in Edit Mode (the add-on's own
-# Displace is not); otherwise the slow, exact path is taken.
+# Displace is not); otherwise the slow, exact path is taken. Either read is skipped while the
+# mesh is trusted (module docstring, "Edit Mode trust").
 
 
 def _edit_cage_is_plain(obj) -> bool:
     return not any(m.show_viewport and m.show_in_editmode for m in obj.modifiers)
 
 
+@bpy.app.handlers.persistent
+def _on_depsgraph_update(_scene, depsgraph):
+    """Stop trusting every mesh Blender reports a geometry update for."""
+    if not _TRUSTED:
+        return
+    for update in depsgraph.updates:
+        if not update.is_updated_geometry:
+            continue
+        idb = update.id
+        idb = getattr(idb, "original", None) or idb
+        if isinstance(idb, bpy.types.Object):
+            idb = idb.data
+        if isinstance(idb, bpy.types.Mesh):
+            _TRUSTED.pop(idb.session_uid, None)
+
+
+@bpy.app.handlers.persistent
+def _on_frame_change(*_args):
+    _TRUSTED.clear()  # a frame change evaluates pending updates too: trust nothing
+
+
+_HANDLERS = (
+    ("depsgraph_update_post", _on_depsgraph_update),
+    ("frame_change_post", _on_frame_change),
+)
+
+
+def _install() -> None:
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn not in handlers:
+            handlers.append(fn)
+
+
+def _uninstall() -> None:
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        while fn in handlers:
+            handlers.remove(fn)
+
+
+def _edit_counts(mesh) -> tuple[int, int]:
+    bm = edit_bmesh(mesh)
+    return len(bm.verts), len(bm.faces)
+
+
+def trust(obj, md: MeshData) -> None:
+    """End of an Edit Mode write: flush the write's own depsgraph update, then trust ``md``.
+
+    ``md`` must come from ``edit_topology`` in the same call, with only the add-on's own
+    writes (which change no geometry) since."""
+    bpy.context.evaluated_depsgraph_get()
+    key = obj.data.session_uid
+    if _CACHE.get(key) is md:
+        _TRUSTED[key] = md
+
+
 def edit_topology(obj) -> MeshData:
     """``topology`` of an object in Edit Mode, read from the edit BMesh as it is now."""
     me = obj.data
-    if not _edit_cage_is_plain(obj):
-        obj.update_from_editmode()
-        return topology(me)
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    ev = obj.evaluated_get(depsgraph)
-    tmp = ev.to_mesh()
-    try:
-        return topology(tmp, key=me.session_uid)
-    finally:
-        ev.to_mesh_clear()
+    key = me.session_uid
+    _install()
+    depsgraph = bpy.context.evaluated_depsgraph_get()  # pending updates reach the handler
+    md = _TRUSTED.get(key)
+    if (
+        md is not None
+        and _CACHE.get(key) is md
+        and _edit_counts(me) == (md.num_vertices, md.num_faces)
+    ):
+        _STATS["trusted"] += 1
+        return md
+    _TRUSTED.pop(key, None)
+    md = None
+    if _edit_cage_is_plain(obj):
+        ev = obj.evaluated_get(depsgraph)
+        tmp = ev.to_mesh()
+        try:
+            md = topology(tmp, key=key)
+        finally:
+            ev.to_mesh_clear()
+        if _edit_counts(me) != (md.num_vertices, md.num_faces):
+            md = None  # the BMesh was changed without an update: the evaluated copy is stale
+    if md is None:
+        obj.update_from_editmode()  # the BMesh itself, converted
+        md = topology(me)
+    _TRUSTED[key] = md
+    return md
 
 
 # ---------------------------------------------------------------------------------------------
@@ -319,15 +438,20 @@ class MeshWriter:
 
 
 class EditMeshWriter:
-    """Edit Mode: writes into the edit BMesh, so no mode switch is needed."""
+    """Edit Mode: writes into the edit BMesh, so no mode switch is needed.
 
-    def __init__(self, obj):
+    ``md``: the ``MeshData`` the write was planned on (from ``edit_topology`` in this call);
+    ``finish`` trusts it again once the write's own depsgraph update is flushed."""
+
+    def __init__(self, obj, md: MeshData | None = None):
         import bmesh
 
         self.bmesh = bmesh
         self.obj = obj
         self.mesh = obj.data
-        self.bm = bmesh.from_edit_mesh(obj.data)
+        self.md = md
+        self.bm = edit_bmesh(obj.data)
+        # O(1) when the tables are current (no element added or removed since the last call)
         self.bm.verts.ensure_lookup_table()
         self.bm.faces.ensure_lookup_table()
         self.deform = self.bm.verts.layers.deform.verify()
@@ -352,10 +476,13 @@ class EditMeshWriter:
         bfaces = self.bm.faces
         if layer is None:
             layer = layers.new(name)
-            for f in bfaces:  # once per wound: a new layer starts at 0, outside must be -1
+            # A new BMesh layer starts at 0 and BMesh has no bulk write: the one per-element
+            # loop over the whole mesh, once per wound (~4 ms at 100k faces, ~40 ms at 1M).
+            for f in bfaces:
                 f[layer] = -1
         else:
-            for f in prev_faces.tolist():
+            leaving = np.setdiff1d(prev_faces, faces)
+            for f in leaving.tolist():
                 bfaces[f][layer] = -1
         for f, lvl in zip(faces.tolist(), levels.tolist(), strict=True):
             bfaces[f][layer] = lvl
@@ -366,15 +493,15 @@ class EditMeshWriter:
         if layer is None:
             layer = layers.new(name)
         bfaces = self.bm.faces
-        for f in prev_faces.tolist():
+        # corners of faces that leave the wound go back to (0, 0); the others are overwritten
+        for f in np.setdiff1d(prev_faces, faces).tolist():
             for loop in bfaces[f].loops:
                 loop[layer].uv = (0.0, 0.0)
-        flat = uv.tolist()
-        k = 0
-        for f in faces.tolist():
-            for loop in bfaces[f].loops:
-                loop[layer].uv = flat[k]
-                k += 1
+        # ``corners`` run face after face in BMesh loop order (from the face's first loop), so
+        # the k-th loop visited is the k-th row of ``uv``
+        loops = [loop for f in faces.tolist() for loop in bfaces[f].loops]
+        for loop, value in zip(loops, uv.tolist(), strict=True):
+            loop[layer].uv = value
 
     def get_material(self, faces):
         bfaces = self.bm.faces
@@ -386,4 +513,8 @@ class EditMeshWriter:
             bfaces[f].material_index = m
 
     def finish(self):
-        self.bmesh.update_edit_mesh(self.mesh, loop_triangles=True, destructive=False)
+        # Only custom data, deform weights and material indices changed: no loop triangles
+        # to recompute (topology and positions are as they were), nothing destructive.
+        self.bmesh.update_edit_mesh(self.mesh, loop_triangles=False, destructive=False)
+        if self.md is not None:
+            trust(self.obj, self.md)

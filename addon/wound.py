@@ -379,7 +379,7 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev=None) -> N
     me = obj.data
     md = p.md
     edit = obj.mode == "EDIT"
-    writer = mesh_bridge.EditMeshWriter(obj) if edit else mesh_bridge.MeshWriter(obj)
+    writer = mesh_bridge.EditMeshWriter(obj, md) if edit else mesh_bridge.MeshWriter(obj)
     n = names(w, p.levels_reached)
     if prev is None:
         prev_faces = prev_levels = np.empty(0, dtype=np.int64)
@@ -390,7 +390,7 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev=None) -> N
         return mesh_bridge.vertices_of_faces(md, prev_faces[mask])
 
     unknown = prev is None  # a group that exists but whose members are unknown: clear all
-    everything = np.arange(md.num_vertices, dtype=np.int64)
+    everything = np.arange(md.num_vertices, dtype=np.int64) if unknown else None
 
     # vertex groups, one per level
     groups = _level_groups(obj, w)

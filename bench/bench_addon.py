@@ -4,19 +4,32 @@
 
 For each mesh -- the shared nefertiti bust (100k triangles, ``wm.obj_import``) and a 1M-quad
 grid -- in one run:
-  * baseline: 8 calls of ``bpy.ops.mesh.select_more`` from the seed face (Edit Mode);
+  * baseline: 8 calls of ``bpy.ops.mesh.select_more`` from the seed face (Edit Mode),
+    sampled ``--repeat`` times and once more before each timed Add Wound;
   * Add Wound from Edit Mode (``bpy.ops.mesh.add_wound``, level 8: ~8 rings), cold (first
-    call on the mesh after entering Edit Mode: syncs the edit mesh and builds the topology)
-    and warm (further wounds in the same Edit Mode session: topology cached and trusted);
+    call on the mesh after entering Edit Mode: reads the edit mesh and builds the topology;
+    median of 3, each in a new Edit Mode session with the caches cleared) and warm (further
+    wounds in the same Edit Mode session, each after a new active face is set through
+    ``bmesh.update_edit_mesh``, which Blender reports as a geometry update: the edit mesh is
+    re-read and compared, the topology reused);
+  * Add Wound, "next, select-only": the same, with the new active face set without
+    ``update_edit_mesh`` -- like a click in the viewport, which tags selection only -- so the
+    add-on trusts its cached topology without re-reading the edit mesh;
   * a level change from the sidebar (``obj.wounds[0].level = ...``) in Object Mode (bulk
-    writes on the mesh) and in Edit Mode (region-sized writes on the edit BMesh).
-Medians of ``--repeat`` runs, in milliseconds; a Markdown table on stdout.
+    writes on the mesh) and in Edit Mode (region-sized writes on the edit BMesh). Blender
+    tags the object's geometry after every add-on property update, so each Edit Mode change
+    re-reads the edit mesh;
+  * ``wound.rebuild_wound`` in Edit Mode with nothing changed in between (a script or
+    batch call: the trusted path, no re-read).
+Medians of ``--repeat`` runs, in milliseconds; a Markdown table on stdout, with the load
+average at the start and the end of the run.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import pathlib
 import statistics
 import sys
@@ -58,7 +71,10 @@ def grid_1m():
     return bpy.context.active_object
 
 
-def set_active_face(obj, face):
+def set_active_face(obj, face, notify=True):
+    """Select ``face`` and make it active. ``notify=False`` skips ``update_edit_mesh`` (a
+    geometry update for Blender), leaving only the selection-only update of ``select_all``,
+    as a click in the viewport does."""
     import bmesh  # after bpy: the bpy module makes bmesh importable
 
     bpy.ops.mesh.select_mode(type="FACE")
@@ -67,7 +83,8 @@ def set_active_face(obj, face):
     bm.faces.ensure_lookup_table()
     bm.faces[face].select = True
     bm.faces.active = bm.faces[face]
-    bmesh.update_edit_mesh(obj.data)
+    if notify:
+        bmesh.update_edit_mesh(obj.data)
 
 
 def ms(f):
@@ -86,22 +103,56 @@ def bench_mesh(label, obj, face, level, repeat, wound):
             bpy.ops.mesh.select_more()
 
     sel = []
-    for _ in range(repeat):
-        set_active_face(obj, face)
-        sel.append(ms(select_more_8))
-    row["select_more_8"] = statistics.median(sel)
 
-    # first Add Wound on the mesh: builds the topology (and syncs the edit mesh)
-    set_active_face(obj, face)
-    row["add_cold"] = ms(lambda: bpy.ops.mesh.add_wound(level=level))
+    def sample_select_more(notify=True):
+        set_active_face(obj, face, notify)
+        sel.append(ms(select_more_8))
+
+    # The baseline: ``repeat`` samples first, then one more before each Add Wound below, so
+    # that load changes during the run (this machine is shared) hit both sides alike.
+    for _ in range(repeat):
+        sample_select_more()
+
+    # first Add Wound on the mesh: reads the edit mesh and builds the topology. Median of
+    # three, each in a new Edit Mode session with the add-on's caches cleared.
+    bridge = sys.modules[wound.__name__.rpartition(".")[0] + ".mesh_bridge"]
+    colds = []
+    for k in range(3):
+        if k:
+            bpy.ops.object.mode_set(mode="OBJECT")
+            for name in [w.name for w in obj.wounds]:
+                wound.remove_wound(obj, name)
+            bridge.clear_cache()
+            bpy.ops.object.mode_set(mode="EDIT")
+        sample_select_more()
+        set_active_face(obj, face)
+        colds.append(ms(lambda: bpy.ops.mesh.add_wound(level=level)))
+    row["add_cold"] = statistics.median(colds)
     assert obj.mode == "EDIT" and len(obj.wounds) == 1, "Add Wound failed"
     # further wounds in the same Edit Mode session: cached topology
     adds = []
     step = len(me.polygons) // (2 * repeat + 2)
     for i in range(min(repeat, 6)):  # Blender allows 8 UV maps per mesh
+        sample_select_more()
         set_active_face(obj, (face + (i + 1) * step) % len(me.polygons))
         adds.append(ms(lambda: bpy.ops.mesh.add_wound(level=level)))
     row["add_warm"] = statistics.median(adds)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    for name in [w.name for w in obj.wounds]:
+        wound.remove_wound(obj, name)
+    bpy.ops.object.mode_set(mode="EDIT")
+
+    # the same, with select-only "clicks" between the wounds (the first one re-reads)
+    set_active_face(obj, face)
+    bpy.ops.mesh.add_wound(level=level)
+    adds = []
+    for i in range(min(repeat, 6)):
+        sample_select_more(notify=False)  # selection-only updates: the trust holds
+        set_active_face(obj, (face + (i + 1) * step) % len(me.polygons), notify=False)
+        adds.append(ms(lambda: bpy.ops.mesh.add_wound(level=level)))
+    row["add_click"] = statistics.median(adds)
+    row["select_more_8"] = statistics.median(sel)
+    row["select_more_n"] = len(sel)
     bpy.ops.object.mode_set(mode="OBJECT")
     for name in [w.name for w in obj.wounds]:
         wound.remove_wound(obj, name)
@@ -123,6 +174,10 @@ def bench_mesh(label, obj, face, level, repeat, wound):
         new = level + 1 if i % 2 == 0 else level
         changes.append(ms(lambda new=new: setattr(w, "level", new)))
     row["level_edit"] = statistics.median(changes)
+    wound.rebuild_wound(obj, w.name)
+    rebuilds = [ms(lambda: wound.rebuild_wound(obj, w.name)) for _ in range(max(3, repeat // 2))]
+    row["rebuild_edit"] = statistics.median(rebuilds)
+    assert obj.mode == "EDIT" and w.error == ""
     bpy.ops.object.mode_set(mode="OBJECT")
     return row
 
@@ -133,6 +188,7 @@ def main():
     ap.add_argument("--level", type=int, default=8)
     ap.add_argument("--quick", action="store_true", help="nefertiti only")
     args = ap.parse_args([a for a in sys.argv[1:] if a != "--"])
+    load_start = os.getloadavg()
     addon = load_addon()
     wound = sys.modules[f"{addon.__name__}.wound"]
     rows = []
@@ -143,20 +199,34 @@ def main():
     if not args.quick:
         obj = grid_1m()
         rows.append(bench_mesh("grid 1000²", obj, 500 * 1000 + 500, args.level, args.repeat, wound))
+    load_end = os.getloadavg()
+    stats = sys.modules[f"{addon.__name__}.mesh_bridge"].cache_stats()
     print()
-    print(f"level {args.level}, medians of {args.repeat} runs, ms (bpy {bpy.app.version_string})")
+    print(
+        f"level {args.level}, medians of {args.repeat} runs (Select More: of "
+        f"{', '.join(str(r['select_more_n']) for r in rows)} samples, interleaved with the "
+        f"Add Wound calls), ms (bpy {bpy.app.version_string})"
+    )
+    print(
+        f"load average (1/5/15 min) at start {' / '.join(f'{x:.2f}' for x in load_start)}, "
+        f"at end {' / '.join(f'{x:.2f}' for x in load_end)}, {os.cpu_count()} CPUs; "
+        f"topology cache over the run: {stats['builds']} builds, {stats['hits']} re-read and "
+        f"equal, {stats.get('trusted', 0)} trusted without a re-read"
+    )
     print()
     print(
         "| mesh | faces | 8× Select More | Add Wound, first | speed-up | Add Wound, next "
-        "| speed-up | level change, Object Mode | level change, Edit Mode |"
+        "| speed-up | Add Wound, next, select-only | speed-up | level change, Object Mode "
+        "| level change, Edit Mode | rebuild_wound, Edit Mode, trusted |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         base = r["select_more_8"]
         print(
             f"| {r['mesh']} | {r['faces']:,} | {base:.1f} | {r['add_cold']:.1f} "
             f"| {base / r['add_cold']:.1f}× | {r['add_warm']:.1f} | {base / r['add_warm']:.1f}× "
-            f"| {r['level_object']:.1f} | {r['level_edit']:.1f} |"
+            f"| {r['add_click']:.1f} | {base / r['add_click']:.1f}× "
+            f"| {r['level_object']:.1f} | {r['level_edit']:.1f} | {r['rebuild_edit']:.1f} |"
         )
     addon.unregister()
 

@@ -451,3 +451,91 @@ def test_a_modifier_shown_in_edit_mode_does_not_leak_into_the_tag(quads):
     quads.wounds[0].level = 4
     object_mode()
     check_matches_reference(quads, "Wound", seed, 4)
+
+
+def test_edit_mode_trust_skips_rereads_until_blender_reports_an_edit(suzanne, bridge, wound):
+    """In Edit Mode the topology is trusted without re-reading the edit BMesh while Blender has
+    reported no geometry update since the add-on's last read or write; every kind of edit
+    between two calls is still seen."""
+    import bmesh
+
+    seed = suzanne["seed_face"]
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.mesh.add_wound(level=3)
+    stats = bridge.cache_stats()
+    # nothing happened since the write: the next wound and a rebuild trust the cache
+    assert bpy.ops.mesh.add_wound(face=seed + 500, level=2) == {"FINISHED"}
+    wound.rebuild_wound(suzanne, "Wound")
+    after = bridge.cache_stats()
+    assert after["trusted"] == stats["trusted"] + 2
+    assert (after["builds"], after["hits"]) == (stats["builds"], stats["hits"])
+    # a move through bmesh, notified: re-read, rebuilt
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.verts.ensure_lookup_table()
+    for v in bm.faces[seed].verts:
+        v.co.x += 0.02
+    bmesh.update_edit_mesh(suzanne.data)
+    wound.rebuild_wound(suzanne, "Wound")
+    assert bridge.cache_stats()["builds"] == after["builds"] + 1
+    # an operator edit (indices shift): re-read, rebuilt
+    builds = bridge.cache_stats()["builds"]
+    edit_with_active_face(suzanne, 10)
+    bpy.ops.mesh.delete(type="FACE")
+    wound.rebuild_wound(suzanne, "Wound")
+    assert bridge.cache_stats()["builds"] == builds + 1
+    # a face removed through bmesh with no update at all: the counts differ, re-read
+    builds = bridge.cache_stats()["builds"]
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.faces.ensure_lookup_table()
+    bm.faces.remove(bm.faces[20])
+    wound.rebuild_wound(suzanne, "Wound")
+    assert bridge.cache_stats()["builds"] == builds + 1
+    # face indices shifted under the second wound: it follows its seed index on the new mesh
+    wound.rebuild_wound(suzanne, "Wound.001")
+    assert suzanne.mode == "EDIT"
+    object_mode()
+    check_matches_reference(suzanne, "Wound", seed, 3)
+    check_matches_reference(suzanne, "Wound.001", seed + 500, 2)
+
+
+def test_sidebar_change_in_edit_mode_after_an_unflushed_edit(suzanne, bridge):
+    """A script edits the BMesh right after a sidebar change, with no depsgraph evaluation in
+    between: Blender's own update tag for the property and the edit arrive together, and the
+    add-on must re-read."""
+    import bmesh
+
+    seed = suzanne["seed_face"]
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.mesh.add_wound(level=3)
+    suzanne.wounds[0].level = 4
+    builds = bridge.cache_stats()["builds"]
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.verts.ensure_lookup_table()
+    for v in bm.faces[seed].verts:
+        v.co.z -= 0.02
+    bmesh.update_edit_mesh(suzanne.data, loop_triangles=False, destructive=False)
+    suzanne.wounds[0].level = 3
+    assert bridge.cache_stats()["builds"] == builds + 1
+    object_mode()
+    check_matches_reference(suzanne, "Wound", seed, 3)
+
+
+def test_edit_mode_trust_is_forgotten_on_undo_and_unregister(suzanne, bridge):
+    seed = suzanne["seed_face"]
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.ed.undo_push(message="Select")
+    bpy.ops.mesh.add_wound(level=3)
+    key = suzanne.data.session_uid
+    assert key in bridge._TRUSTED
+    assert bridge._on_depsgraph_update in bpy.app.handlers.depsgraph_update_post
+    bpy.ops.ed.undo_push(message="Add Wound")
+    bpy.ops.ed.undo()
+    assert not bridge._TRUSTED
+    bridge.clear_cache()  # what unregister does: the handlers go too
+    assert bridge._on_depsgraph_update not in bpy.app.handlers.depsgraph_update_post
+    assert bridge._on_frame_change not in bpy.app.handlers.frame_change_post
+    obj = bpy.data.objects["Suzanne"]
+    edit_with_active_face(obj, seed)
+    assert bpy.ops.mesh.add_wound(level=2) == {"FINISHED"}
+    object_mode()
+    check_matches_reference(obj, "Wound", seed, 2)
