@@ -4,7 +4,8 @@ Layers follow the depth a point is cut to, ``W_depth`` (0..1, read by an Attribu
 times the centre depth: skin at the rim (depth 0), an inflamed edge just inside it, the dermis
 (red) once the epidermis is cut through, fat (yellow) where the cut reaches the subcutis, and a
 rough, bumpy wound bed. The thresholds are set from ``skin.py`` for the wound's region and
-type. An optional albedo image is mapped through the wound's UV map ``W_UV`` onto the bed.
+type, the colours and roughness from the type (``PALETTES``: burns look like burns). An
+optional albedo image is mapped through the wound's UV map ``W_UV`` onto the bed.
 """
 
 from __future__ import annotations
@@ -18,6 +19,17 @@ SKIN = (0.62, 0.36, 0.26, 1.0)
 INFLAMED = (0.55, 0.09, 0.07, 1.0)
 DERMIS = (0.32, 0.012, 0.018, 1.0)
 FAT = (0.85, 0.58, 0.10, 1.0)
+
+# Per wound type: (inflamed edge, exposed dermis / wound bed, fat, roughness of the bed). A
+# partial-thickness burn is a glossy, blistered pink-white; a full-thickness burn a dry,
+# leathery eschar, tan to dark brown; a deep wound a darker, wetter bed than a laceration.
+PALETTES = {
+    "abrasion": (INFLAMED, (0.45, 0.03, 0.03, 1.0), FAT, 0.85),
+    "laceration": (INFLAMED, DERMIS, FAT, 0.9),
+    "deep": ((0.45, 0.05, 0.04, 1.0), (0.20, 0.006, 0.01, 1.0), FAT, 0.6),
+    "burn_partial": ((0.75, 0.12, 0.09, 1.0), (0.80, 0.52, 0.45, 1.0), FAT, 0.3),
+    "burn_full": ((0.30, 0.06, 0.04, 1.0), (0.33, 0.24, 0.15, 1.0), (0.05, 0.03, 0.02, 1.0), 0.95),
+}
 
 # Widths of the blends, as fractions of the centre depth.
 INFLAMED_BAND = 0.12
@@ -150,13 +162,22 @@ def build(name: str, depth_group: str, uv_map: str, region: str, wound_type: str
 
 
 def update(mat, region: str, wound_type: str, image=None) -> None:
-    """Retune an existing wound material for new settings: thresholds and albedo image."""
+    """Retune an existing wound material for new settings: thresholds, the type's colours and
+    roughness, and the albedo image."""
     nodes = mat.node_tree.nodes
     for key, (lo, hi) in thresholds(region, wound_type).items():
         node = nodes.get(key)
         if node is not None:
             node.inputs["From Min"].default_value = lo
             node.inputs["From Max"].default_value = hi
+    inflamed, bed, deepest, roughness = PALETTES.get(wound_type, PALETTES["laceration"])
+    for key, colour in (("mix_inflamed", inflamed), ("mix_dermis", bed), ("mix_fat", deepest)):
+        node = nodes.get(key)
+        if node is not None:
+            next(s for s in node.inputs if s.identifier == "B_Color").default_value = colour
+    rough = nodes.get("roughness")
+    if rough is not None:
+        rough.inputs["To Max"].default_value = roughness
     tex = nodes.get("albedo")
     if tex is not None:
         tex.image = image
