@@ -91,8 +91,11 @@ pub struct UvRepair {
     pub flipped: u32,
     /// Vertices moved by the local repair.
     pub moved: u32,
-    /// The local repair did not suffice: the whole region was re-embedded (Tutte, on a disk).
+    /// The local repair did not suffice: the whole region was re-embedded (mean-value
+    /// weights, boundary on a squircle).
     pub global: bool,
+    /// Even that folded a face: uniform weights and a circle were used (the last resort).
+    pub circle: bool,
 }
 
 /// Signed area (shoelace) of a polygon given by local vertex ids, at the float32 precision the
@@ -165,6 +168,16 @@ pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DV
         relax(uv, &free, LOCAL_SWEEPS);
         if flipped_faces(uv) == 0 {
             report.moved = free.len() as u32;
+            // The mean-value embedding may still be closer to conformal: keep the better one.
+            if let Some(mapped) = mean_value_embedding(faces, positions, &boundary, &edges, &original) {
+                if conformal_distortion(faces, positions, &mapped)
+                    < conformal_distortion(faces, positions, uv)
+                {
+                    uv.copy_from_slice(&mapped);
+                    report.global = true;
+                    report.moved = n as u32;
+                }
+            }
             return report;
         }
         let ring: Vec<u32> = free.iter().flat_map(|&v| neighbours[v as usize].iter().copied()).collect();
@@ -178,8 +191,16 @@ pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DV
     // that is not consistently oriented: then the local relaxation is the best there is.
     let relaxed: Vec<DVec2> = uv.to_vec();
     uv.copy_from_slice(&original);
+    if let Some(mapped) = mean_value_embedding(faces, positions, &boundary, &edges, &original) {
+        uv.copy_from_slice(&mapped);
+        report.global = true;
+        report.moved = n as u32;
+        return report;
+    }
+    uv.copy_from_slice(&original);
     if tutte_on_circle(faces, positions, &neighbours, &boundary, &edges, uv) {
         report.global = true;
+        report.circle = true;
         report.moved = n as u32;
     } else {
         uv.copy_from_slice(&relaxed);
@@ -191,6 +212,151 @@ pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DV
 /// Local repair rounds (each widens the free set by one ring) and Gauss-Seidel sweeps per round.
 const LOCAL_ROUNDS: usize = 6;
 const LOCAL_SWEEPS: usize = 40;
+
+/// The boundary loop of a disk, in the faces' winding (the region on its left), or `None` if
+/// the region has no single boundary loop (a pinch, several holes, a closed surface).
+fn boundary_loop(faces: &[Vec<u32>], edges: &FxHashMap<(u32, u32), u32>, n: usize) -> Option<Vec<u32>> {
+    let mut next = vec![u32::MAX; n];
+    let mut count = 0;
+    for p in faces {
+        for j in 0..p.len() {
+            let (a, b) = (p[j], p[(j + 1) % p.len()]);
+            if edges[&(a.min(b), a.max(b))] == 1 {
+                if next[a as usize] != u32::MAX {
+                    return None;
+                }
+                next[a as usize] = b;
+                count += 1;
+            }
+        }
+    }
+    let start = (0..n).find(|&v| next[v] != u32::MAX)? as u32;
+    let mut loop_ = vec![start];
+    loop {
+        let v = next[*loop_.last().expect("non-empty") as usize];
+        if v == start {
+            break;
+        }
+        if v == u32::MAX || loop_.len() > count {
+            return None;
+        }
+        loop_.push(v);
+    }
+    (loop_.len() == count && loop_.len() >= 3).then_some(loop_)
+}
+
+/// Parameters in [0, 1) along a boundary loop: mostly 3-D arc length, partly uniform, so they
+/// increase strictly even across coincident vertices.
+fn loop_parameters(loop_: &[u32], positions: &[DVec3]) -> Vec<f64> {
+    let k = loop_.len();
+    let lengths: Vec<f64> = (0..k)
+        .map(|i| positions[loop_[i] as usize].distance(positions[loop_[(i + 1) % k] as usize]))
+        .collect();
+    let total: f64 = lengths.iter().sum();
+    let mut at = 0.0;
+    (0..k)
+        .map(|i| {
+            let uniform = i as f64 / k as f64;
+            let t = if total > 0.0 { 0.9 * at / total + 0.1 * uniform } else { uniform };
+            at += lengths[i];
+            t
+        })
+        .collect()
+}
+
+/// Floater's mean-value embedding of a disk: boundary on the squircle `x^4 + y^4 = 1` scaled
+/// onto the unit square (strictly convex, close to the wound box's square), starting at the
+/// polar angle the chart gives the loop's first vertex; interior by Gauss-Seidel from the
+/// chart. `None` if the region is not a disk or the result still folds a face.
+fn mean_value_embedding(
+    faces: &[Vec<u32>],
+    positions: &[DVec3],
+    boundary: &[bool],
+    edges: &FxHashMap<(u32, u32), u32>,
+    chart: &[DVec2],
+) -> Option<Vec<DVec2>> {
+    let n = chart.len();
+    let loop_ = boundary_loop(faces, edges, n)?;
+    let t = loop_parameters(&loop_, positions);
+    let centre = DVec2::splat(0.5);
+    let start = (chart[loop_[0] as usize] - centre).to_angle();
+    let mut uv = chart.to_vec();
+    for (&v, &t) in loop_.iter().zip(&t) {
+        let (sin, cos) = (start + std::f64::consts::TAU * t).sin_cos();
+        let r = (cos.powi(4) + sin.powi(4)).powf(-0.25);
+        uv[v as usize] = centre + 0.5 * r * DVec2::new(cos, sin);
+    }
+    // Mean-value weights from the 3-D angles: w_ij += tan(a/2) / |e_ij| for each face angle a
+    // at i next to edge ij. Positive (clamped), so the map is a convex combination.
+    let mut weights: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
+    for p in faces {
+        let k = p.len();
+        for j in 0..k {
+            let (i, prev, next) = (p[j] as usize, p[(j + k - 1) % k], p[(j + 1) % k]);
+            if boundary[i] {
+                continue;
+            }
+            let (a, b) = (positions[prev as usize] - positions[i], positions[next as usize] - positions[i]);
+            let half_tan = (a.angle_between(b) / 2.0).tan().clamp(1e-6, 1e6);
+            for (w, e) in [(prev, a), (next, b)] {
+                let wij = half_tan / e.length().max(1e-12);
+                match weights[i].iter_mut().find(|(x, _)| *x == w) {
+                    Some(entry) => entry.1 += wij,
+                    None => weights[i].push((w, wij)),
+                }
+            }
+        }
+    }
+    let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
+    for sweep in 0..MEAN_VALUE_SWEEPS {
+        let mut change = 0.0f64;
+        for &i in &interior {
+            let total: f64 = weights[i].iter().map(|e| e.1).sum();
+            let target = weights[i].iter().map(|&(j, w)| uv[j as usize] * w).sum::<DVec2>() / total;
+            let next = uv[i] + (target - uv[i]) * 1.5; // over-relaxed
+            change = change.max(next.distance(uv[i]));
+            uv[i] = next;
+        }
+        if change < 1e-10
+            || (sweep % 64 == 63 && faces.iter().all(|p| signed_area(&uv, p) > 0.0) && change < 1e-7)
+        {
+            break;
+        }
+    }
+    faces.iter().all(|p| signed_area(&uv, p) > 0.0).then_some(uv)
+}
+
+/// Area-weighted mean of sigma1 / sigma2 of the map from each (fan) triangle in space to the
+/// plane: 1 for a conformal map. Degenerate triangles are skipped.
+fn conformal_distortion(faces: &[Vec<u32>], positions: &[DVec3], uv: &[DVec2]) -> f64 {
+    let (mut sum, mut area) = (0.0, 0.0);
+    for p in faces {
+        for k in 1..p.len() - 1 {
+            let (a, b, c) = (p[0] as usize, p[k] as usize, p[k + 1] as usize);
+            let (e, f) = (positions[b] - positions[a], positions[c] - positions[a]);
+            let normal = e.cross(f);
+            let (x, double_area) = (e.normalize_or_zero(), normal.length());
+            let y = normal.normalize_or_zero().cross(x);
+            let space = glam::DMat2::from_cols(DVec2::new(e.length(), 0.0), DVec2::new(f.dot(x), f.dot(y)));
+            let flat = glam::DMat2::from_cols(uv[b] - uv[a], uv[c] - uv[a]);
+            if double_area == 0.0 || flat.determinant() == 0.0 {
+                continue;
+            }
+            let j = space * flat.inverse();
+            let (fro, det) = (j.x_axis.length_squared() + j.y_axis.length_squared(), j.determinant().abs());
+            let root = (fro * fro - 4.0 * det * det).max(0.0).sqrt();
+            let (s1, s2) = (((fro + root) / 2.0).sqrt(), ((fro - root) / 2.0).max(0.0).sqrt());
+            if s2 > 0.0 {
+                sum += s1 / s2 * double_area;
+                area += double_area;
+            }
+        }
+    }
+    if area > 0.0 { sum / area } else { 1.0 }
+}
+
+/// Gauss-Seidel sweeps of the mean-value embedding, at most.
+const MEAN_VALUE_SWEEPS: usize = 4000;
 
 /// Tutte's embedding of a disk: the boundary loop on the circle of radius 1/2 round (1/2, 1/2)
 /// by 3-D arc length, every interior vertex the mean of its neighbours (conjugate gradients on
