@@ -168,8 +168,14 @@ pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DV
         relax(uv, &free, LOCAL_SWEEPS);
         if flipped_faces(uv) == 0 {
             report.moved = free.len() as u32;
-            // The mean-value embedding may still be closer to conformal: keep the better one.
-            if let Some(mapped) = mean_value_embedding(faces, positions, &boundary, &edges, &original) {
+            // Where the relaxation moved a real share of the region, the mean-value embedding
+            // may be closer to conformal: keep the better one. A few moved vertices (a sliver)
+            // are not worth a global solve.
+            let worth_it = free.len() * 10 > n;
+            if let Some(mapped) = worth_it
+                .then(|| mean_value_embedding(faces, positions, &boundary, &edges, &original))
+                .flatten()
+            {
                 if conformal_distortion(faces, positions, &mapped)
                     < conformal_distortion(faces, positions, uv)
                 {
