@@ -216,6 +216,7 @@ def test_tag_contract(grid30):
         "uv_flipped",
         "uv_moved",
         "uv_global",
+        "uv_circle",
     }
     assert tag.stats["safety_net_faces"] == 0
     assert repr(tag).startswith(f"meshtag.Tag(seed_face={centre_face(30)}, levels_reached=4")

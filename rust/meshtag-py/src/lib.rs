@@ -599,6 +599,7 @@ impl Tag {
         d.set_item("uv_flipped", s.uv.flipped)?;
         d.set_item("uv_moved", s.uv.moved)?;
         d.set_item("uv_global", s.uv.global)?;
+        d.set_item("uv_circle", s.uv.circle)?;
         Ok(d)
     }
 

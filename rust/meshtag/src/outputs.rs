@@ -314,7 +314,9 @@ fn mean_value_embedding(
         }
     }
     let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
-    for sweep in 0..MEAN_VALUE_SWEEPS {
+    // A bounded amount of work: big regions get fewer sweeps (the uniform fallback is cheap).
+    let sweeps = (MEAN_VALUE_WORK / interior.len().max(1)).clamp(64, MEAN_VALUE_SWEEPS);
+    for sweep in 0..sweeps {
         let mut change = 0.0f64;
         for &i in &interior {
             let total: f64 = weights[i].iter().map(|e| e.1).sum();
@@ -361,8 +363,10 @@ fn conformal_distortion(faces: &[Vec<u32>], positions: &[DVec3], uv: &[DVec2]) -
     if area > 0.0 { sum / area } else { 1.0 }
 }
 
-/// Gauss-Seidel sweeps of the mean-value embedding, at most.
+/// Gauss-Seidel sweeps of the mean-value embedding, at most, and the vertex updates it may
+/// spend in all (about 0.1 s).
 const MEAN_VALUE_SWEEPS: usize = 4000;
+const MEAN_VALUE_WORK: usize = 20_000_000;
 
 /// Tutte's embedding of a disk: the boundary loop on the circle of radius 1/2 round (1/2, 1/2)
 /// by 3-D arc length, every interior vertex the mean of its neighbours (conjugate gradients on

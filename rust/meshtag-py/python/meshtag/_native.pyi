@@ -24,6 +24,7 @@ class TagStats(TypedDict):
     uv_flipped: int
     uv_moved: int
     uv_global: bool
+    uv_circle: bool
 
 @final
 class Topology:
