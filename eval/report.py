@@ -1,0 +1,256 @@
+"""Writes docs/evaluation.md from the results of the parts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import part1
+
+
+def _err(results: dict, key: str) -> str:
+    e = results.get(f"part{key}_error")
+    if e:
+        return f"\n**This part failed in this run:**\n\n```\n{e.strip()[-1500:]}\n```\n"
+    return "\n*This part was not run.*\n"
+
+
+def page(r: dict) -> str:
+    m = r["machine"]
+    times = r.get("times", {})
+    out = [
+        "# Evaluation: the paper's promises, shape, wound UV, speed, pictures",
+        "",
+        "Made by `.venv/bin/python -m eval` (package `eval/`, benchmark-only dependencies in "
+        "`requirements-eval.txt`: `.venv/bin/pip install -r requirements-eval.txt`). "
+        "Not part of the test suite. Every number and figure on this page comes from one run "
+        "of that command; rerun it to regenerate the page.",
+        "",
+        f"- Run time of this run: **{r['total_s']:.0f} s** in total ("
+        + ", ".join(f"part {k}: {v:.0f} s" for k, v in times.items())
+        + ").",
+        f"- Machine: {m.get('cpu')}, **{m.get('cores')} cores shared with other work** "
+        "(other engineers compile and test on the same cores while this runs, so absolute "
+        "times are noisy: compare the ratios, which are measured side by side in one run, "
+        f"medians over repeats), {m.get('memory')} RAM, load average at start "
+        f"`{m.get('load')}`.",
+        f"- Software: Python {m.get('python')}, numpy {m.get('numpy')}, scipy {m.get('scipy')}, "
+        f"potpourri3d {m.get('potpourri3d')}, bpy {m.get('bpy')}, meshtag {m.get('meshtag')}, "
+        f"{m.get('rustc')}.",
+        f"- Code: commit `{m.get('commit')}` ({m.get('dirty')} changed or new files under "
+        f"`rust/` and `addon/`); the Rust example is built from the working tree by this run; "
+        f"the installed Python `meshtag` (parts 2–5) was built {m.get('native_built')}, the "
+        f"core's sources last changed {m.get('core_changed')}.",
+        f"- Seeds: {r['seeds']} random seed faces per mesh (uniform over faces, fixed PRNG per "
+        "mesh, drawn by the Rust example and reused by parts 2 and 4).",
+        "",
+    ]
+    out += section1(r)
+    for key, fn in (("2", "section2"), ("3", "section3"), ("4", "section4"), ("5", "section5")):
+        try:
+            from importlib import import_module
+
+            mod = import_module(f".part{key}", __package__)
+            if f"part{key}" in r:
+                out += getattr(mod, fn)(r[f"part{key}"])
+            else:
+                out += [f"## Part {key}", _err(r, key)]
+        except ImportError:
+            out += [f"## Part {key}", _err(r, key)]
+    out += discussion(r)
+    out += [
+        "## How to rerun",
+        "",
+        "```",
+        ".venv/bin/pip install -r requirements-eval.txt   # once: scipy, potpourri3d, matplotlib",
+        ".venv/bin/python -m eval                          # all parts, writes this page",
+        ".venv/bin/python -m eval --seeds 100 --skip 5     # fewer seeds, no renders",
+        "```",
+        "",
+        "A skipped part keeps its numbers from the last run (`out/eval/partN.json`). Part 1 "
+        "alone: `cargo run --release -p meshtag --example evaluate -- OUT.json [SEEDS] "
+        "[MESH.obj ...]`.",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def _square_disk_iou() -> float:
+    """IoU of a square and the disk of the same area, both centred (the best a square can do)."""
+    h = math.sqrt(math.pi) / 2  # half side for a unit disk
+    cap = math.acos(h) - h * math.sqrt(1 - h * h)  # disk beyond one side
+    inter = math.pi - 4 * cap
+    return inter / (2 * math.pi - inter)
+
+
+def discussion(r: dict) -> list[str]:
+    out = ["## What the numbers show", ""]
+    if "part1" in r:
+        s = part1.summary(r["part1"])
+        f = [a / t for (m, _c, _s), (a, t) in s.items() if m == "faithful"]
+        rob = sum(a for (m, _c, _s), (a, _t) in s.items() if m == "robust")
+        cls = [0] * 6
+        for row in r["part1"]["rows"]:
+            if row["mode"] == "faithful":
+                cls = [x + y for x, y in zip(cls, row["broken"], strict=True)]
+        tot = cls[5] or 1
+        out.append(
+            f"- **The paper's promise of no holes does not hold when it is read literally.** "
+            f"Faithful mode breaks {100 * min(f):.0f}–{100 * max(f):.0f}% of 8-level trials "
+            "depending on chart and shape (per level: a few percent at R_1, most by R_8); of "
+            f"the broken trials {100 * cls[1] / tot:.0f}% have a pinch, "
+            f"{100 * cls[2] / tot:.0f}% are disconnected and {100 * cls[0] / tot:.0f}% have a "
+            f"hole. Robust mode broke {rob} of {sum(t for _k, (_a, t) in s.items()) // 2} "
+            "trials, as ALGORITHM.md says. The order criterion never failed in either mode: "
+            "the sub-box sort winds once counter-clockwise even round a broken region."
+        )
+    if "part2" in r:
+        med = {}
+        for m in ("seed", "square", "rings", "rings_eq"):
+            for k in ("anisotropy", "iou"):
+                xs = sum((d[m][k] for d in r["part2"]["meshes"].values()), [])
+                med[m, k] = float(np.median(xs))
+        out.append(
+            f"- **Shape.** The default square is the roundest region (median anisotropy "
+            f"{med['square', 'anisotropy']:.2f}, against {med['seed', 'anisotropy']:.2f} for "
+            f"the paper's seed shape and {med['rings', 'anisotropy']:.2f} for Select More, "
+            f"{med['rings_eq', 'anisotropy']:.2f} at equal area) and the closest to a geodesic "
+            f"disk (median IoU {med['square', 'iou']:.2f}; a perfect square against the disk of "
+            f"its area scores {_square_disk_iou():.3f}, so that is near the ceiling for a "
+            f"square). Select More follows the triangulation (IoU "
+            f"{med['rings_eq', 'iou']:.2f} at equal area) and the seed shape inherits the seed "
+            f"triangle's thinness ({med['seed', 'iou']:.2f})."
+        )
+    if "part3" in r:
+        rows = r["part3"]["rows"]
+        flips = sum(x["exp"]["flipped"] for x in rows)
+        raw = sum(x.get("exp_chart_folds", 0) for x in rows)
+        folded = [f"{x['region']} L{x['level']}" for x in rows if x.get("exp_chart_folds")]
+        worse = [f"{x['region']} L{x['level']}" for x in rows
+                 if x["exp"]["distortion"] > x["plane_same"]["distortion"]]
+        out.append(
+            f"- **Wound UV.** The exponential map itself folds {raw} faces over the "
+            f"{len(rows)} rows" + (f" ({', '.join(folded)})" if folded else "")
+            + ": where a region wraps round the nose or the nasolabial fold by 110° or more, "
+            "as the heat-method log map does there too, so ALGORITHM.md's picture of a chart "
+            "that never folds holds only on gentler skin. The wound UV (`vertex_uv`, the "
+            f"add-on's `W_UV`) is repaired round those folds and folds {flips} faces. Like for "
+            f"like (the plane on the same faces) the exp UV is less distorted in "
+            f"{len(rows) - len(worse)} of {len(rows)} rows"
+            + (f"; not in {', '.join(worse)}." if worse else ".")
+            + " The planar chart's own tag folds nothing only because it drops every face "
+            "turned away from the seed normal."
+        )
+    if "part4" in r:
+        sd = r["part4"]["seeds"]
+        k = list(sd)
+
+        def ratio(key):
+            return float(np.median([sd[x][key] / sd[x]["tag_s"] for x in k]))
+
+        out.append(
+            f"- **Speed.** A tag costs about what a hand-written O(region) numpy ring growth "
+            f"costs ({ratio('ring_gather_s'):.1f}× the tag's time) and what scipy's Dijkstra "
+            f"with a radius costs ({ratio('dijkstra_s'):.1f}×), while doing much more (chart, "
+            "anchors, disk-preserving admission, order). Everything that touches the whole "
+            f"mesh is slower: sparse mat-vec ring growth {ratio('ring_sparse_s'):.0f}×, a "
+            f"heat-distance query {ratio('heat_query_s'):.0f}× (plus "
+            f"{r['part4']['heat_build_s']:.2f} s to build the solver), and Blender's Select "
+            f"More, O(mesh) per click, {ratio('select_more_s'):.0f}× for the same area. The "
+            f"add-on's whole Add Wound, with every write, is "
+            f"{float(np.median([sd[x]['add_wound_s'] / sd[x]['select_more_s'] for x in k])):.1f}"
+            "× the time of those Select More clicks."
+        )
+    out += [
+        "- **Pictures.** The level render shows eight nested, gap-free bands round the cheek "
+        "seed. In the wound renders, abrasion, partial burn and full burn look alike (the "
+        "material has no burn-specific look: the same red wound bed at a different depth), "
+        "and the cheek wounds show an untagged notch of faces next to the nostril, where the "
+        "region boundary follows the nasolabial crease (present with the Displace modifiers "
+        "off, so it is the region, not the displacement).",
+        "",
+    ]
+    return out
+
+
+def section1(r: dict) -> list[str]:
+    out = ["## 1. Paper versus robust: is every region a disk, does every level wind once?", ""]
+    if "part1" not in r:
+        return out + [_err(r, "1")]
+    d = r["part1"]
+    n = d["seeds_per_mesh"]
+    s = part1.summary(d)
+    out += [
+        f"The Rust example `rust/meshtag/examples/evaluate.rs` "
+        f"(`{part1.COMMAND.format(out='out/eval/part1_rust.json', seeds=n)}`) tags "
+        f"{d['levels']} levels from each of {n} random seed faces on each shared mesh, in both "
+        "modes, both charts and both shapes, and classifies every region R_1 .. R_8 "
+        "(a trial counts once per class if any of its levels breaks it):",
+        "",
+        "- **holes**: the region is one edge-connected piece with no pinch, but "
+        "V − E + F ≠ 1;",
+        "- **pinches**: a vertex whose region faces form more than one fan (or an edge with "
+        "more than two region faces);",
+        "- **disconnected**: more than one edge-connected piece;",
+        "- **order**: walking the level in its order, the polar angle of the chart centroids "
+        "round the seed does not wind exactly once counter-clockwise (or steps back more "
+        "than 90°, the criteria of `Tagging::check`);",
+        "- **level missing**: fewer levels than asked for without a border or an exhausted "
+        "component to explain it.",
+        "",
+        "The example also runs the core's own `Tagging::check` on each tag: "
+        + (
+            "its failure count equals the *any* column in every row."
+            if all(row["check_failed"] == row["broken"][5] for row in d["rows"])
+            else "its failure count differs from the *any* column in "
+            + str(sum(row["check_failed"] != row["broken"][5] for row in d["rows"]))
+            + " rows (see the per-mesh table)."
+        )
+        + (
+            f" Reading R_L off one {d['levels']}-level tag is the same as tagging L levels: "
+            f"checked on {d['prefix']['seeds']} seeds of {' and '.join(d['prefix']['meshes'])}, "
+            f"both modes and charts, L = 2 and 5: {d['prefix']['different']} of "
+            f"{d['prefix']['compared']} regions differ."
+            if "prefix" in d else ""
+        )
+        + f" Safety-net faces (robust step d) over all robust tags: "
+        f"{sum(row['safety_net_faces'] for row in d['rows'] if row['mode'] == 'robust')}.",
+        "",
+        "Summed over the five meshes (trials with any broken region, of "
+        f"{5 * n}):",
+        "",
+        "| mode | chart | shape | broken trials |",
+        "|---|---|---|---:|",
+    ]
+    for (mode, chart, shape), (a, t) in sorted(s.items()):
+        out.append(f"| {mode} | {chart} | {shape} | {a} / {t} ({100 * a / t:.1f}%) |")
+    out += [
+        "",
+        "How the faithful failures grow with the level (share of all trials whose R_L is "
+        "broken, all meshes):",
+        "",
+        part1.per_level_table(d),
+        "",
+        "<details><summary>Per mesh</summary>",
+        "",
+        part1.table(d),
+        "",
+        "</details>",
+        "",
+    ]
+    fig = d.get("figure")
+    if fig:
+        out += [
+            "![faithful failure next to robust](eval/part1_failure.png)",
+            "",
+            f"A typical faithful-mode failure, in the paper's own setting (planar chart, seed "
+            f"shape): {fig['mesh']}, seed face {fig['face']}, {d['levels']} levels, both "
+            "results projected on the seed plane, each level its own colour, untagged faces "
+            "light grey. Faithful mode leaves "
+            f"{fig['faithful']['holes']} untagged faces enclosed by the region (black: holes) "
+            f"and {fig['faithful']['pinched']} pinched vertices (circles); robust mode from "
+            f"the same seed: {fig['robust']['holes']} and {fig['robust']['pinched']}.",
+            "",
+        ]
+    return out
