@@ -10,7 +10,7 @@ mod common;
 
 use std::sync::LazyLock;
 
-use common::{Mesh, Rng, jittered_grid};
+use common::Mesh;
 use divan::Bencher;
 use meshtag::{TagOptions, Topology};
 
@@ -18,43 +18,19 @@ fn main() {
     divan::main();
 }
 
-/// A jittered grid of `cells^2 * 2` triangles with its faces shuffled (mesh order is not
-/// spatial order in real files).
 fn mesh(cells: usize) -> Mesh {
-    let mut rng = Rng(42);
-    let grid = jittered_grid(cells, 0.6, &mut rng, |x, y| 0.05 * (x * 0.01).sin() * y);
-    let mut order: Vec<usize> = (0..grid.num_faces()).collect();
-    for i in (1..order.len()).rev() {
-        order.swap(i, rng.below(i + 1));
-    }
-    let mut out = Mesh { positions: grid.positions.clone(), ..Mesh::new() };
-    for f in order {
-        out.push_face(grid.face(f));
-    }
-    out
+    common::shuffled_bench_grid(cells)
 }
 
 static M1: LazyLock<Mesh> = LazyLock::new(|| mesh(708));
 static T100K: LazyLock<(Topology, Vec<u32>)> = LazyLock::new(|| with_seeds(mesh(224)));
 static T1M: LazyLock<(Topology, Vec<u32>)> = LazyLock::new(|| with_seeds(M1.clone()));
 
-/// The topology and 64 seed faces within the middle tenth of the mesh.
+/// The topology and 64 seed faces near the middle of the mesh.
 fn with_seeds(m: Mesh) -> (Topology, Vec<u32>) {
     let topo = m.topology();
-    let (lo, hi) = bounds(&m);
-    let mid = (lo + hi) / 2.0;
-    let span = (hi - lo).length() / 20.0;
-    let seeds = (0..topo.num_faces() as u32)
-        .filter(|&f| (topo.face_centroid(f) - mid).length() < span)
-        .take(64)
-        .collect();
+    let seeds = common::middle_seeds(&m, &topo, 64);
     (topo, seeds)
-}
-
-fn bounds(m: &Mesh) -> (glam::DVec3, glam::DVec3) {
-    m.positions.iter().fold((glam::DVec3::splat(f64::MAX), glam::DVec3::splat(f64::MIN)), |(a, b), p| {
-        (a.min(*p), b.max(*p))
-    })
 }
 
 #[divan::bench(sample_count = 15)]

@@ -78,6 +78,18 @@ impl Tagging {
         &self.faces[self.level_offsets[l] as usize..self.level_offsets[l + 1] as usize]
     }
 
+    /// Area-weighted mean of sigma1 / sigma2 of the map from the region's (fan-split) faces
+    /// in space to `vertex_uv`: 1 for a conformal map. O(region · log m).
+    pub fn uv_distortion(&self, topo: &crate::Topology) -> f64 {
+        let local = |v: &u32| self.vertices.binary_search(v).expect("a tagged face's vertex") as u32;
+        let polys: Vec<Vec<u32>> =
+            self.faces.iter().map(|&f| topo.face(f).iter().map(local).collect()).collect();
+        let positions: Vec<DVec3> = self.vertices.iter().map(|&v| topo.position(v)).collect();
+        let uv: Vec<DVec2> =
+            self.vertex_uv.iter().map(|&[s, t]| DVec2::new(f64::from(s), f64::from(t))).collect();
+        conformal_distortion(&polys, &positions, &uv)
+    }
+
     /// `(face, level)` pairs of every tagged face.
     pub fn face_levels(&self) -> impl Iterator<Item = (u32, u32)> + '_ {
         (0..=self.levels_reached).flat_map(move |l| self.level(l).iter().map(move |&f| (f, l)))
@@ -380,49 +392,10 @@ fn tutte_on_circle(
     uv: &mut [DVec2],
 ) -> bool {
     let n = uv.len();
-    // Boundary half-edges in the faces' winding: the region lies on their left.
-    let mut next = vec![u32::MAX; n];
-    let mut count = 0;
-    for p in faces {
-        for j in 0..p.len() {
-            let (a, b) = (p[j], p[(j + 1) % p.len()]);
-            if edges[&(a.min(b), a.max(b))] == 1 {
-                if next[a as usize] != u32::MAX {
-                    return false; // a pinch: not a disk
-                }
-                next[a as usize] = b;
-                count += 1;
-            }
-        }
-    }
-    let Some(start) = (0..n).find(|&v| next[v] != u32::MAX) else { return false };
-    let mut loop_: Vec<u32> = vec![start as u32];
-    while loop_.len() <= count {
-        let v = next[*loop_.last().expect("non-empty") as usize];
-        if v == start as u32 {
-            break;
-        }
-        if v == u32::MAX {
-            return false;
-        }
-        loop_.push(v);
-    }
-    if loop_.len() != count || loop_.len() < 3 {
-        return false;
-    }
-    let lengths: Vec<f64> = (0..loop_.len())
-        .map(|k| positions[loop_[k] as usize].distance(positions[loop_[(k + 1) % loop_.len()] as usize]))
-        .collect();
-    let total: f64 = lengths.iter().sum();
-    let mut at = 0.0;
-    for (k, &v) in loop_.iter().enumerate() {
-        // Mostly arc length, partly uniform: strictly increasing even across coincident
-        // vertices (a zero-length boundary edge), so no boundary triangle is degenerate.
-        let uniform = k as f64 / loop_.len() as f64;
-        let t = if total > 0.0 { 0.9 * at / total + 0.1 * uniform } else { uniform };
+    let Some(loop_) = boundary_loop(faces, edges, n) else { return false };
+    for (&v, t) in loop_.iter().zip(loop_parameters(&loop_, positions)) {
         let a = std::f64::consts::TAU * t;
         uv[v as usize] = DVec2::new(0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin());
-        at += lengths[k];
     }
     // Conjugate gradients on L x = b for the interior (both coordinates at once).
     let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();

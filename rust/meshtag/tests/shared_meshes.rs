@@ -79,48 +79,10 @@ fn wound_uv_does_not_fold_where_the_chart_does() {
         let tag = topo.tag(face, levels, &TagOptions::default()).unwrap();
         tag.check(&topo).unwrap_or_else(|e| panic!("face {face} levels {levels}: {e}"));
         folded += tag.stats.uv.flipped;
-        let d = conformal_distortion(&topo, &tag);
+        let d = tag.uv_distortion(&topo);
         println!("face {face} levels {levels}: {:?}, distortion {d:.3}", tag.stats.uv);
         assert!(!tag.stats.uv.circle, "face {face}: the last-resort circle embedding was needed");
         assert!(d < 2.0, "face {face} levels {levels}: distortion {d}");
     }
     assert!(folded > 0, "the chart folded nowhere: this test no longer shows the repair");
-}
-
-/// Area-weighted mean of sigma1 / sigma2 of the map from each triangle to its wound UV
-/// (1 = conformal).
-fn conformal_distortion(topo: &meshtag::Topology, tag: &meshtag::Tagging) -> f64 {
-    use glam::{DMat2, DVec2};
-    let (mut sum, mut area) = (0.0, 0.0);
-    for &f in &tag.faces {
-        let vs = topo.face(f);
-        let uv = |v: u32| {
-            let [s, t] = tag.vertex_uv[tag.vertices.binary_search(&v).unwrap()];
-            DVec2::new(f64::from(s), f64::from(t))
-        };
-        for k in 1..vs.len() - 1 {
-            let (a, b, c) = (vs[0], vs[k], vs[k + 1]);
-            let (p, q, r) = (topo.position(a), topo.position(b), topo.position(c));
-            let e1 = (q - p).normalize_or_zero();
-            let n = (q - p).cross(r - p);
-            let e2 = n.normalize_or_zero().cross(e1);
-            let space = DMat2::from_cols(
-                DVec2::new((q - p).length(), 0.0),
-                DVec2::new((r - p).dot(e1), (r - p).dot(e2)),
-            );
-            let flat = DMat2::from_cols(uv(b) - uv(a), uv(c) - uv(a));
-            if flat.determinant().abs() < 1e-300 || n.length() == 0.0 {
-                continue;
-            }
-            let j = space * flat.inverse();
-            let (fro, det) = (j.x_axis.length_squared() + j.y_axis.length_squared(), j.determinant().abs());
-            let root = (fro * fro - 4.0 * det * det).max(0.0).sqrt();
-            let (s1, s2) = (((fro + root) / 2.0).sqrt(), ((fro - root) / 2.0).max(0.0).sqrt());
-            if s2 > 0.0 {
-                sum += s1 / s2 * n.length();
-                area += n.length();
-            }
-        }
-    }
-    sum / area
 }

@@ -267,3 +267,34 @@ pub fn uv_sphere(rings: usize, segments: usize, radius: f64) -> Mesh {
     }
     m
 }
+
+/// The benchmarks' mesh: a jittered grid of `cells^2 * 2` triangles on a gentle slope, with its
+/// faces shuffled (file order is not spatial order in real meshes).
+pub fn shuffled_bench_grid(cells: usize) -> Mesh {
+    let mut rng = Rng(42);
+    let grid = jittered_grid(cells, 0.6, &mut rng, |x, y| 0.05 * (x * 0.01).sin() * y);
+    let mut order: Vec<usize> = (0..grid.num_faces()).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    let mut out = Mesh { positions: grid.positions.clone(), ..Mesh::new() };
+    for f in order {
+        out.push_face(grid.face(f));
+    }
+    out
+}
+
+/// Up to `count` faces, in index order, whose centroid lies within a twentieth of the mesh's
+/// diagonal from its middle.
+pub fn middle_seeds(mesh: &Mesh, topo: &Topology, count: usize) -> Vec<u32> {
+    let (lo, hi) = mesh
+        .positions
+        .iter()
+        .fold((DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)), |(a, b), p| (a.min(*p), b.max(*p)));
+    let mid = (lo + hi) / 2.0;
+    let span = (hi - lo).length() / 20.0;
+    (0..topo.num_faces() as u32)
+        .filter(|&f| (topo.face_centroid(f) - mid).length() < span)
+        .take(count)
+        .collect()
+}
