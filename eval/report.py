@@ -150,10 +150,11 @@ def discussion(r: dict) -> list[str]:
             return float(np.median([sd[x][key] / sd[x]["tag_s"] for x in k]))
 
         out.append(
-            f"- **Speed.** A tag costs about what a hand-written O(region) numpy ring growth "
-            f"costs ({ratio('ring_gather_s'):.1f}× the tag's time) and what scipy's Dijkstra "
-            f"with a radius costs ({ratio('dijkstra_s'):.1f}×), while doing much more (chart, "
-            "anchors, disk-preserving admission, order). Everything that touches the whole "
+            f"- **Speed** (times as a multiple of the tag's). The O(region) baselines that "
+            f"only collect faces are in the tag's range: a hand-written numpy ring growth "
+            f"{ratio('ring_gather_s'):.1f}×, scipy's Dijkstra with a radius "
+            f"{ratio('dijkstra_s'):.1f}×; the tag does much more (chart, anchors, "
+            "disk-preserving admission, order, a fold-free UV). Everything that touches the whole "
             f"mesh is slower: sparse mat-vec ring growth {ratio('ring_sparse_s'):.0f}×, a "
             f"heat-distance query {ratio('heat_query_s'):.0f}× (plus "
             f"{r['part4']['heat_build_s']:.2f} s to build the solver), and Blender's Select "
