@@ -104,16 +104,7 @@ class MESH_OT_add_wound(bpy.types.Operator):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        for k in (
-            "level",
-            "region",
-            "wound_type",
-            "shape",
-            "aspect",
-            "angle",
-            "depth_scale",
-            "face",
-        ):
+        for k in wound.SHOWN:
             layout.prop(self, k)
 
 

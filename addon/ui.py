@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import skin
+from . import skin, wound
 
 
 class WOUND_UL_wounds(bpy.types.UIList):
@@ -42,16 +42,7 @@ class VIEW3D_PT_wounds(bpy.types.Panel):
         w = obj.wounds[obj.wounds_index]
         box = layout.box()
         box.use_property_split = True
-        for k in (
-            "level",
-            "region",
-            "wound_type",
-            "shape",
-            "aspect",
-            "angle",
-            "depth_scale",
-            "face",
-        ):
+        for k in wound.SHOWN:
             box.prop(w, k)
         box.template_ID(w, "albedo", open="image.open")
         lay = skin.layers(w.region)

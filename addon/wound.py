@@ -33,6 +33,8 @@ from . import material, mesh_bridge, skin
 MAX_LEVEL = 200
 MAX_UV_MAPS = 8  # Blender's limit per mesh
 SETTINGS = ("face", "level", "region", "wound_type", "shape", "aspect", "angle", "depth_scale")
+# The same settings in the order the redo panel and the sidebar show them.
+SHOWN = SETTINGS[1:] + ("face",)
 
 
 class WoundError(ValueError):
