@@ -3,10 +3,10 @@
 
 use glam::DVec2;
 use robust::{Coord, orient2d};
-use rustc_hash::FxHashMap;
 
 use crate::Topology;
 use crate::chart::Chart;
+use crate::topology::{ABSENT, Scratch};
 
 /// No face across this edge: a mesh border.
 pub(crate) const NO_MATE: u32 = u32::MAX;
@@ -15,13 +15,16 @@ pub(crate) const MANY_MATES: u32 = u32::MAX - 1;
 
 /// The faces visited by ML, with local indices for faces and vertices. Everything here is
 /// O(patch): the patch grows one initial ring at a time and never touches the rest of the mesh.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct Patch {
+/// Global -> local lookups go through index arrays borrowed from the topology's scratch pool;
+/// only the entries the patch set are reset when it is dropped.
+#[derive(Debug)]
+pub(crate) struct Patch<'t> {
+    topo: &'t Topology,
+    scratch: Scratch,
     /// Global id per local face.
     pub faces: Vec<u32>,
     /// Initial ring per local face (ring 0 = level 0).
     pub ring: Vec<u32>,
-    face_index: FxHashMap<u32, u32>,
     /// Local vertex ids of each local face's corners: `corners[corner_offsets[f]..]`.
     corners: Vec<u32>,
     corner_offsets: Vec<u32>,
@@ -30,7 +33,6 @@ pub(crate) struct Patch {
     mates: Vec<u32>,
     /// Global id per local vertex.
     pub verts: Vec<u32>,
-    vert_index: FxHashMap<u32, u32>,
     /// Lowest initial ring of the patch faces round each local vertex.
     vertex_ring: Vec<u32>,
     /// Local vertices with a face outside the patch.
@@ -41,10 +43,35 @@ pub(crate) struct Patch {
     pub exhausted: bool,
 }
 
-impl Patch {
+impl Drop for Patch<'_> {
+    fn drop(&mut self) {
+        for &f in &self.faces {
+            self.scratch.faces[f as usize] = ABSENT;
+        }
+        for &v in &self.verts {
+            self.scratch.verts[v as usize] = ABSENT;
+        }
+        self.topo.give_scratch(std::mem::take(&mut self.scratch));
+    }
+}
+
+impl<'t> Patch<'t> {
     /// A patch holding the level-0 faces as ring 0.
-    pub fn new(topo: &Topology, level0: &[u32]) -> Patch {
-        let mut p = Patch { corner_offsets: vec![0], ..Default::default() };
+    pub fn new(topo: &'t Topology, level0: &[u32]) -> Patch<'t> {
+        let mut p = Patch {
+            topo,
+            scratch: topo.take_scratch(),
+            faces: Vec::new(),
+            ring: Vec::new(),
+            corners: Vec::new(),
+            corner_offsets: vec![0],
+            mates: Vec::new(),
+            verts: Vec::new(),
+            vertex_ring: Vec::new(),
+            frontier: Vec::new(),
+            rings: 0,
+            exhausted: false,
+        };
         for &f in level0 {
             p.add_face(topo, f, 0);
         }
@@ -54,7 +81,7 @@ impl Patch {
 
     fn add_face(&mut self, topo: &Topology, f: u32, ring: u32) {
         let local = self.faces.len() as u32;
-        self.face_index.insert(f, local);
+        self.scratch.faces[f as usize] = local;
         self.faces.push(f);
         self.ring.push(ring);
         self.rings = self.rings.max(ring);
@@ -64,7 +91,11 @@ impl Patch {
         }
         for &v in vs {
             let next = self.verts.len() as u32;
-            let lv = *self.vert_index.entry(v).or_insert(next);
+            let slot = &mut self.scratch.verts[v as usize];
+            if *slot == ABSENT {
+                *slot = next;
+            }
+            let lv = *slot;
             if lv == next {
                 self.verts.push(v);
                 self.vertex_ring.push(ring);
@@ -79,13 +110,15 @@ impl Patch {
     /// Local id of global face `f`, if it is in the patch.
     #[inline]
     pub fn local_face(&self, f: u32) -> Option<u32> {
-        self.face_index.get(&f).copied()
+        let l = self.scratch.faces[f as usize];
+        (l != ABSENT).then_some(l)
     }
 
     /// Local id of global vertex `v`, if it is in the patch.
     #[inline]
     pub fn local_vertex(&self, v: u32) -> Option<u32> {
-        self.vert_index.get(&v).copied()
+        let l = self.scratch.verts[v as usize];
+        (l != ABSENT).then_some(l)
     }
 
     /// Local corner ids of local face `lf`.
@@ -115,7 +148,7 @@ impl Patch {
 
     /// Whether some face around global vertex `v` is outside the patch.
     fn has_outside_face(&self, topo: &Topology, v: u32) -> bool {
-        topo.vertex_faces(v).iter().any(|f| !self.face_index.contains_key(f))
+        topo.vertex_faces(v).iter().any(|&f| self.scratch.faces[f as usize] == ABSENT)
     }
 
     /// Distinct local vertices of faces `first..` that have a face outside the patch, in
@@ -148,7 +181,7 @@ impl Patch {
                 continue;
             }
             for &f in topo.vertex_faces(self.verts[lv as usize]) {
-                if !self.face_index.contains_key(&f) {
+                if self.scratch.faces[f as usize] == ABSENT {
                     let ring = 1 + topo
                         .face(f)
                         .iter()

@@ -53,7 +53,7 @@ struct Tagger<'a> {
     topo: &'a Topology,
     opts: TagOptions,
     seed: SeedQuad,
-    patch: Patch,
+    patch: Patch<'a>,
     chart: Chart,
     /// Level per local face, -1 while untagged.
     level: Vec<i32>,
@@ -706,6 +706,29 @@ fn inverse_bilinear(quad: &Quad, q: DVec2) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn scratch_arrays_come_back_clean_and_are_reused() {
+        use crate::topology::ABSENT;
+        let n = 12u32;
+        let positions =
+            (0..=n).flat_map(|j| (0..=n).map(move |i| DVec3::new(f64::from(i), f64::from(j), 0.0))).collect();
+        let mut tris = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let a = j * (n + 1) + i;
+                tris.extend([[a, a + 1, a + n + 2], [a, a + n + 2, a + n + 1]]);
+            }
+        }
+        let topo = Topology::from_triangles(positions, &tris).unwrap();
+        let first = topo.tag(140, 3, &TagOptions::default()).unwrap();
+        for face in [0, 140, 287] {
+            topo.tag(face, 5, &TagOptions::default()).unwrap();
+        }
+        assert_eq!(topo.tag(140, 3, &TagOptions::default()).unwrap(), first);
+        let scratch = topo.take_scratch();
+        assert!(scratch.faces.iter().chain(&scratch.verts).all(|&x| x == ABSENT));
+    }
 
     #[test]
     fn inverse_bilinear_maps_corners_and_centre() {

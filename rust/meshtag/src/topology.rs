@@ -18,6 +18,7 @@ use crate::MeshError;
 /// work to every build for no gain.
 #[derive(Debug, Clone)]
 pub struct Topology {
+    scratch: ScratchPool,
     positions: Vec<DVec3>,
     face_offsets: Vec<u32>,
     face_vertices: Vec<u32>,
@@ -42,7 +43,14 @@ impl Topology {
         validate_positions(&positions)?;
         let (vertex_face_offsets, vertex_faces) =
             build_vertex_faces(positions.len(), &face_offsets, &face_vertices)?;
-        Ok(Topology { positions, face_offsets, face_vertices, vertex_face_offsets, vertex_faces })
+        Ok(Topology {
+            scratch: ScratchPool::default(),
+            positions,
+            face_offsets,
+            face_vertices,
+            vertex_face_offsets,
+            vertex_faces,
+        })
     }
 
     /// Same as [`Topology::new`] for a triangle mesh given as `(a, b, c)` rows.
@@ -161,6 +169,46 @@ impl Topology {
     /// O(degree · face size).
     pub fn vertex_normal(&self, v: u32) -> DVec3 {
         self.vertex_faces(v).iter().map(|&f| self.face_area_normal(f)).sum::<DVec3>().normalize_or_zero()
+    }
+}
+
+/// "No local index" in a [`Scratch`] array.
+pub(crate) const ABSENT: u32 = u32::MAX;
+
+/// Global -> local index arrays for one tag (one entry per face and per vertex, all
+/// [`ABSENT`] between tags). A tag sets and resets only the entries of its patch, so after the
+/// first tag (which allocates them, O(n) once) a tag stays O(region).
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
+    pub faces: Vec<u32>,
+    pub verts: Vec<u32>,
+}
+
+/// Scratch arrays kept for the next tag; one per tag running at once.
+#[derive(Debug, Default)]
+struct ScratchPool(std::sync::Mutex<Vec<Scratch>>);
+
+impl Clone for ScratchPool {
+    fn clone(&self) -> Self {
+        ScratchPool::default()
+    }
+}
+
+impl Topology {
+    /// Scratch arrays for a tag: a kept one, or new ones (O(n), the first time).
+    pub(crate) fn take_scratch(&self) -> Scratch {
+        let kept = self.scratch.0.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        kept.unwrap_or_else(|| Scratch {
+            faces: vec![ABSENT; self.num_faces()],
+            verts: vec![ABSENT; self.num_vertices()],
+        })
+    }
+
+    /// Returns scratch arrays (all entries [`ABSENT`] again) for the next tag.
+    pub(crate) fn give_scratch(&self, scratch: Scratch) {
+        if scratch.faces.len() == self.num_faces() && scratch.verts.len() == self.num_vertices() {
+            self.scratch.0.lock().unwrap_or_else(|e| e.into_inner()).push(scratch);
+        }
     }
 }
 
