@@ -60,6 +60,8 @@ pub(crate) struct Chart {
     heap: BinaryHeap<Entry>,
     /// `false`: single-parent estimates only (kept to measure upwind averaging against).
     pub upwind: bool,
+    /// Scratch list of a vertex's settled neighbours.
+    sources: Vec<usize>,
 }
 
 impl Chart {
@@ -77,6 +79,7 @@ impl Chart {
             settled: Vec::new(),
             heap: BinaryHeap::new(),
             upwind: true,
+            sources: Vec::new(),
         };
         chart.resize(patch.verts.len());
         for (local, &v) in patch.verts.iter().enumerate() {
@@ -164,7 +167,8 @@ impl Chart {
     fn settle(&mut self, topo: &Topology, patch: &Patch, w: usize, parent: usize, dist: f64) {
         let gw = patch.verts[w];
         let pw = topo.position(gw);
-        let mut sources: Vec<usize> = Vec::new();
+        let mut sources = std::mem::take(&mut self.sources); // reused: no allocation per vertex
+        sources.clear();
         if self.upwind {
             patch.for_each_neighbor(topo, w as u32, |u| {
                 if self.settled[u as usize] && !sources.contains(&(u as usize)) {
@@ -176,13 +180,14 @@ impl Chart {
             sources.push(parent);
         }
         let (mut sum, mut weight) = (DVec2::ZERO, 0.0);
-        for u in sources {
+        for &u in &sources {
             let (est, len2) = self.estimate(u, pw - topo.position(patch.verts[u]));
             // Inverse squared edge length; a zero-length edge decides alone.
             let wgt = if len2 > 0.0 { 1.0 / len2 } else { 1e300 };
             sum += est * wgt;
             weight += wgt;
         }
+        self.sources = sources;
         self.uv[w] = sum / weight;
         self.dist[w] = dist;
         self.normals[w] = topo.vertex_normal(gw);
