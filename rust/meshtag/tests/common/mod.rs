@@ -69,7 +69,25 @@ impl Mesh {
 pub fn grid_with(
     n: usize,
     mut diag: impl FnMut(usize, usize) -> bool,
+    pos: impl FnMut(usize, usize) -> DVec3,
+) -> Mesh {
+    cells(n, pos, |m, [a, b, c, d], i, j| {
+        if diag(i, j) {
+            m.push_face(&[a, b, c]);
+            m.push_face(&[a, c, d]);
+        } else {
+            m.push_face(&[a, b, d]);
+            m.push_face(&[b, c, d]);
+        }
+    })
+}
+
+/// An `(n + 1)^2` lattice of vertices at `pos(i, j)`, row by row; `cell` adds the faces of
+/// cell `(i, j)` from its corners (counter-clockwise from `(i, j)`), cells row by row.
+fn cells(
+    n: usize,
     mut pos: impl FnMut(usize, usize) -> DVec3,
+    mut cell: impl FnMut(&mut Mesh, [u32; 4], usize, usize),
 ) -> Mesh {
     let mut m = Mesh::new();
     for j in 0..=n {
@@ -80,14 +98,7 @@ pub fn grid_with(
     let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
     for j in 0..n {
         for i in 0..n {
-            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
-            if diag(i, j) {
-                m.push_face(&[a, b, c]);
-                m.push_face(&[a, c, d]);
-            } else {
-                m.push_face(&[a, b, d]);
-                m.push_face(&[b, c, d]);
-            }
+            cell(&mut m, [id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)], i, j);
         }
     }
     m
@@ -104,20 +115,8 @@ pub fn grid_face(n: usize, i: usize, j: usize) -> u32 {
 }
 
 /// Quad grid.
-pub fn quad_grid(n: usize, mut pos: impl FnMut(usize, usize) -> DVec3) -> Mesh {
-    let mut m = Mesh::new();
-    for j in 0..=n {
-        for i in 0..=n {
-            m.positions.push(pos(i, j));
-        }
-    }
-    let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
-    for j in 0..n {
-        for i in 0..n {
-            m.push_face(&[id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
-        }
-    }
-    m
+pub fn quad_grid(n: usize, pos: impl FnMut(usize, usize) -> DVec3) -> Mesh {
+    cells(n, pos, |m, corners, _, _| m.push_face(&corners))
 }
 
 /// Path of a mesh in the shared folder, `../shared/meshes/NAME` from the project root.
