@@ -360,8 +360,13 @@ impl<'a> Tagger<'a> {
 
     /// Robust admission (MT step 1 b–c): nearest first, a face only if the region stays a disk;
     /// sweep until a sweep admits none. The rest wait for the next level.
-    fn admit(&mut self, i: u32, mut cands: Vec<Candidate>) -> Vec<Candidate> {
-        cands.sort_by(|a, b| a.dist.total_cmp(&b.dist).then(a.local.cmp(&b.local)));
+    fn admit(&mut self, i: u32, cands: Vec<Candidate>) -> Vec<Candidate> {
+        // Keyed by (distance, local id): `local` is unique, so the order is total and an
+        // unstable sort of the packed keys gives the one result.
+        let mut keys: Vec<u128> =
+            cands.iter().enumerate().map(|(k, c)| key2(ordered_bits(c.dist), c.local, k)).collect();
+        keys.sort_unstable();
+        let cands: Vec<Candidate> = keys.iter().map(|&key| cands[(key as u32) as usize]).collect();
         let mut admitted = Vec::with_capacity(cands.len());
         let mut waiting = vec![true; cands.len()];
         loop {
@@ -543,16 +548,20 @@ impl<'a> Tagger<'a> {
     /// to `b_3` in turn; faces from inside `B^{i-1}` join the sector of `n_d` their polar
     /// angle falls in.
     fn sort_level(&self, inner: &Quad, admitted: Vec<Candidate>) -> Vec<u32> {
-        let mut keyed: Vec<(usize, f64, u32)> = admitted
+        // Keyed by (sub-box, projection, local id) in one integer: `local` is unique, so the
+        // order is total and an unstable sort gives the one result.
+        let mut keyed: Vec<u128> = admitted
             .iter()
             .map(|c| {
                 let x = self.centroid(c.local as usize);
                 let d = c.sub_box.unwrap_or_else(|| sector(inner, x));
-                (d, x.dot(inner.direction(d)), c.local)
+                (d as u128) << 96
+                    | u128::from(ordered_bits(x.dot(inner.direction(d)))) << 32
+                    | u128::from(c.local)
             })
             .collect();
-        keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)).then(a.2.cmp(&b.2)));
-        let mut order: Vec<u32> = keyed.into_iter().map(|k| k.2).collect();
+        keyed.sort_unstable();
+        let mut order: Vec<u32> = keyed.into_iter().map(|k| k as u32).collect();
         // A level that does not go all the way round (a border, or faces that earlier levels'
         // pass 2 already took) starts after its gap, so that it still walks counter-clockwise.
         // A face in each of the eight octants leaves no gap wider than a quarter turn: the usual
@@ -651,6 +660,19 @@ impl<'a> Tagger<'a> {
     }
 }
 
+/// `(hi, mid)` packed above a 32-bit payload `k`, for sorting by `(hi, mid)` then reading `k`.
+#[inline]
+fn key2(hi: u64, mid: u32, k: usize) -> u128 {
+    u128::from(hi) << 64 | u128::from(mid) << 32 | k as u128
+}
+
+/// The bits of `x` as an integer that sorts as `f64::total_cmp` does.
+#[inline]
+fn ordered_bits(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
+}
+
 /// A normal that does not point away from the seed's (degenerate elements count as facing).
 fn faces_up(n: DVec3, seed_normal: DVec3) -> bool {
     n == DVec3::ZERO || n.dot(seed_normal) > 0.0
@@ -706,6 +728,15 @@ fn inverse_bilinear(quad: &Quad, q: DVec2) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ordered_bits_sorts_as_total_cmp() {
+        let xs =
+            [-f64::INFINITY, -1e300, -2.5, -1.0, -f64::MIN_POSITIVE, -0.0, 0.0, 1e-310, 1.0, 3.0, f64::MAX];
+        for w in xs.windows(2) {
+            assert_eq!(w[0].total_cmp(&w[1]), ordered_bits(w[0]).cmp(&ordered_bits(w[1])), "{w:?}");
+        }
+    }
 
     #[test]
     fn scratch_arrays_come_back_clean_and_are_reused() {
