@@ -8,7 +8,7 @@
 //! neighbour's tangent frame; frames are carried from the Dijkstra parent by the minimal
 //! rotation between vertex normals.
 
-use std::cmp::Ordering;
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use glam::{DQuat, DVec2, DVec3};
@@ -20,27 +20,28 @@ use crate::{ChartKind, Topology};
 /// A tangent frame: `[e1, e2, normal]`.
 type Frame = [DVec3; 3];
 
-#[derive(Debug, Clone, Copy)]
-struct Entry {
-    dist: f64,
-    vertex: u32,
-    parent: u32,
-}
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
+/// A heap entry: a tentative distance offered to `vertex` through `parent`, packed so that the
+/// smallest distance comes first, ties broken by vertex then parent (deterministic).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct Entry(Reverse<u128>);
+
+impl Entry {
+    fn new(dist: f64, vertex: u32, parent: u32) -> Entry {
+        // Distances are finite and >= 0: their bits sort as the numbers do.
+        debug_assert!(dist >= 0.0);
+        Entry(Reverse(u128::from(dist.to_bits()) << 64 | u128::from(vertex) << 32 | u128::from(parent)))
     }
-}
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+
+    fn dist(self) -> f64 {
+        f64::from_bits((self.0.0 >> 64) as u64)
     }
-}
-impl Ord for Entry {
-    // Min-heap on distance; ties broken by vertex then parent, for determinism.
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.dist.total_cmp(&self.dist).then(o.vertex.cmp(&self.vertex)).then(o.parent.cmp(&self.parent))
+
+    fn vertex(self) -> u32 {
+        (self.0.0 >> 32) as u32
+    }
+
+    fn parent(self) -> u32 {
+        self.0.0 as u32
     }
 }
 
@@ -60,26 +61,31 @@ pub(crate) struct Chart {
     heap: BinaryHeap<Entry>,
     /// `false`: single-parent estimates only (kept to measure upwind averaging against).
     pub upwind: bool,
-    /// Scratch list of a vertex's settled neighbours.
+    /// Scratch lists of a vertex's settled neighbours, and of all its neighbours.
     sources: Vec<usize>,
+    neighbors: Vec<u32>,
 }
 
 impl Chart {
     /// Charts the level-0 vertices: their projection onto the seed plane. O(level 0).
     pub fn new(kind: ChartKind, seed: &SeedQuad, topo: &Topology, patch: &Patch) -> Chart {
         let seed_frame = [seed.e1, seed.e2, seed.normal];
+        // A patch's vertex arrays keep the capacity of the last tag's patch: so many vertices
+        // are likely again, and growing by doubling would copy them.
+        let cap = patch.verts.capacity();
         let mut chart = Chart {
             kind,
             center: seed.center,
             seed_frame,
-            uv: Vec::new(),
-            frames: Vec::new(),
-            normals: Vec::new(),
-            dist: Vec::new(),
-            settled: Vec::new(),
+            uv: Vec::with_capacity(cap),
+            frames: Vec::with_capacity(cap),
+            normals: Vec::with_capacity(cap),
+            dist: Vec::with_capacity(cap),
+            settled: Vec::with_capacity(cap),
             heap: BinaryHeap::new(),
             upwind: true,
             sources: Vec::new(),
+            neighbors: Vec::new(),
         };
         chart.resize(patch.verts.len());
         for (local, &v) in patch.verts.iter().enumerate() {
@@ -139,18 +145,25 @@ impl Chart {
                 }
             }
         }
-        while let Some(Entry { vertex, parent, dist }) = self.heap.pop() {
+        let mut neighbors = std::mem::take(&mut self.neighbors); // reused: no allocation per vertex
+        while let Some(e) = self.heap.pop() {
+            let (vertex, parent, dist) = (e.vertex(), e.parent(), e.dist());
             let w = vertex as usize;
             if self.settled[w] || dist > self.dist[w] {
                 continue; // settled, or a stale offer beaten by a shorter one
             }
-            self.settle(topo, patch, w, parent as usize, dist);
-            patch.for_each_neighbor(topo, vertex, |x| {
+            // Enumerated once: the settled ones are the upwind sources, the others are offered
+            // a path through `w` once it is settled.
+            neighbors.clear();
+            patch.for_each_neighbor(topo, vertex, |x| neighbors.push(x));
+            self.settle(topo, patch, w, parent as usize, dist, &neighbors);
+            for &x in &neighbors {
                 if !self.settled[x as usize] {
                     self.push(topo, patch, vertex, x);
                 }
-            });
+            }
         }
+        self.neighbors = neighbors;
     }
 
     /// Offers `to` a path through settled `from`; queued only if shorter than its best so far
@@ -160,21 +173,30 @@ impl Chart {
         let dist = self.dist[from as usize] + len;
         if dist < self.dist[to as usize] {
             self.dist[to as usize] = dist;
-            self.heap.push(Entry { dist, vertex: to, parent: from });
+            self.heap.push(Entry::new(dist, to, from));
         }
     }
 
-    fn settle(&mut self, topo: &Topology, patch: &Patch, w: usize, parent: usize, dist: f64) {
+    /// Settles `w`, reached through `parent`, from its settled `neighbors` (with repeats).
+    fn settle(
+        &mut self,
+        topo: &Topology,
+        patch: &Patch,
+        w: usize,
+        parent: usize,
+        dist: f64,
+        neighbors: &[u32],
+    ) {
         let gw = patch.verts[w];
         let pw = topo.position(gw);
         let mut sources = std::mem::take(&mut self.sources); // reused: no allocation per vertex
         sources.clear();
         if self.upwind {
-            patch.for_each_neighbor(topo, w as u32, |u| {
+            for &u in neighbors {
                 if self.settled[u as usize] && !sources.contains(&(u as usize)) {
                     sources.push(u as usize);
                 }
-            });
+            }
         }
         if sources.is_empty() {
             sources.push(parent);

@@ -6,7 +6,7 @@ use robust::{Coord, orient2d};
 
 use crate::Topology;
 use crate::chart::Chart;
-use crate::topology::{ABSENT, Scratch};
+use crate::topology::{ABSENT, PatchBuffers, Scratch};
 
 /// No face across this edge: a mesh border.
 pub(crate) const NO_MATE: u32 = u32::MAX;
@@ -37,6 +37,11 @@ pub(crate) struct Patch<'t> {
     vertex_ring: Vec<u32>,
     /// Local vertices with a face outside the patch.
     pub frontier: Vec<u32>,
+    /// The previous frontier's storage, empty.
+    spare: Vec<u32>,
+    /// Per local vertex: the stamp under which it was last offered to a frontier.
+    seen: Vec<u32>,
+    stamp: u32,
     /// Highest initial ring in the patch.
     pub rings: u32,
     /// The connected component has no more faces to grow into.
@@ -51,6 +56,23 @@ impl Drop for Patch<'_> {
         for &v in &self.verts {
             self.scratch.verts[v as usize] = ABSENT;
         }
+        let emptied = |v: &mut Vec<u32>| {
+            let mut v = std::mem::take(v);
+            v.clear();
+            v
+        };
+        self.scratch.patch = PatchBuffers {
+            faces: emptied(&mut self.faces),
+            ring: emptied(&mut self.ring),
+            corners: emptied(&mut self.corners),
+            corner_offsets: emptied(&mut self.corner_offsets),
+            mates: emptied(&mut self.mates),
+            verts: emptied(&mut self.verts),
+            vertex_ring: emptied(&mut self.vertex_ring),
+            frontier: emptied(&mut self.frontier),
+            spare: emptied(&mut self.spare),
+            seen: emptied(&mut self.seen),
+        };
         self.topo.give_scratch(std::mem::take(&mut self.scratch));
     }
 }
@@ -58,24 +80,37 @@ impl Drop for Patch<'_> {
 impl<'t> Patch<'t> {
     /// A patch holding the level-0 faces as ring 0.
     pub fn new(topo: &'t Topology, level0: &[u32]) -> Patch<'t> {
+        let mut scratch = topo.take_scratch();
+        let b = std::mem::take(&mut scratch.patch); // empty, with the last patch's capacity
         let mut p = Patch {
             topo,
-            scratch: topo.take_scratch(),
-            faces: Vec::new(),
-            ring: Vec::new(),
-            corners: Vec::new(),
-            corner_offsets: vec![0],
-            mates: Vec::new(),
-            verts: Vec::new(),
-            vertex_ring: Vec::new(),
-            frontier: Vec::new(),
+            scratch,
+            faces: b.faces,
+            ring: b.ring,
+            corners: b.corners,
+            corner_offsets: b.corner_offsets,
+            mates: b.mates,
+            verts: b.verts,
+            vertex_ring: b.vertex_ring,
+            frontier: b.frontier,
+            spare: b.spare,
+            seen: b.seen,
+            stamp: 0,
             rings: 0,
             exhausted: false,
         };
+        p.corner_offsets.push(0);
         for &f in level0 {
             p.add_face(topo, f, 0);
         }
-        p.frontier = p.outer_vertices(topo, 0);
+        // The frontier: distinct level-0 vertices with a face outside, in first-seen order.
+        let stamp = p.next_stamp();
+        p.seen.resize(p.verts.len(), 0);
+        let mut frontier = std::mem::take(&mut p.frontier);
+        for c in 0..p.corners.len() {
+            p.offer(topo, p.corners[c], stamp, &mut frontier);
+        }
+        p.frontier = frontier;
         p
     }
 
@@ -86,8 +121,12 @@ impl<'t> Patch<'t> {
         self.ring.push(ring);
         self.rings = self.rings.max(ring);
         let vs = topo.face(f);
-        for j in 0..vs.len() {
-            self.mates.push(edge_mate(topo, f, vs[j], vs[(j + 1) % vs.len()]));
+        if let &[a, b, c] = vs {
+            self.mates.extend(triangle_mates(topo, f, a, b, c));
+        } else {
+            for j in 0..vs.len() {
+                self.mates.push(edge_mate(topo, f, vs[j], vs[(j + 1) % vs.len()]));
+            }
         }
         for &v in vs {
             let next = self.verts.len() as u32;
@@ -151,33 +190,20 @@ impl<'t> Patch<'t> {
         topo.vertex_faces(v).iter().any(|&f| self.scratch.faces[f as usize] == ABSENT)
     }
 
-    /// Distinct local vertices of faces `first..` that have a face outside the patch, in
-    /// first-seen order.
-    fn outer_vertices(&self, topo: &Topology, first: usize) -> Vec<u32> {
-        let mut seen = vec![false; self.verts.len()];
-        let mut out = Vec::new();
-        for lf in first..self.faces.len() {
-            for &lv in self.face_corners(lf) {
-                if !std::mem::replace(&mut seen[lv as usize], true)
-                    && self.has_outside_face(topo, self.verts[lv as usize])
-                {
-                    out.push(lv);
-                }
-            }
-        }
-        out
-    }
-
     /// Grows the patch by the faces round the frontier vertices `grow` says to (all of them:
     /// one initial ring). A new face's ring is one more than the lowest ring round its corners
     /// already in the patch. Returns the local id of the first new face. O(new faces · degree).
     pub fn grow(&mut self, topo: &Topology, grow: impl Fn(u32) -> bool) -> usize {
         let first = self.faces.len();
         let frontier = std::mem::take(&mut self.frontier);
-        let mut kept = Vec::new();
+        let mut next = std::mem::take(&mut self.spare); // empty; becomes the new frontier
+        // The kept vertices first, then the new faces' corners, each once, in that order.
+        let stamp = self.next_stamp();
+        let mut any_kept = false;
         for &lv in &frontier {
             if !grow(lv) {
-                kept.push(lv);
+                any_kept = true;
+                self.offer(topo, lv, stamp, &mut next);
                 continue;
             }
             for &f in topo.vertex_faces(self.verts[lv as usize]) {
@@ -193,20 +219,35 @@ impl<'t> Patch<'t> {
                 }
             }
         }
-        if self.faces.len() == first && kept.is_empty() {
+        if self.faces.len() == first && !any_kept {
             self.exhausted = true;
         }
-        let mut seen = vec![false; self.verts.len()];
-        let new_corners = (first..self.faces.len()).flat_map(|lf| self.face_corners(lf).iter().copied());
-        let candidates: Vec<u32> = kept.into_iter().chain(new_corners).collect();
-        self.frontier = candidates
-            .into_iter()
-            .filter(|&lv| {
-                !std::mem::replace(&mut seen[lv as usize], true)
-                    && self.has_outside_face(topo, self.verts[lv as usize])
-            })
-            .collect();
+        self.seen.resize(self.verts.len(), 0);
+        for c in self.corner_offsets[first] as usize..self.corners.len() {
+            self.offer(topo, self.corners[c], stamp, &mut next);
+        }
+        self.frontier = next;
+        self.spare = frontier;
+        self.spare.clear();
         first
+    }
+
+    /// A new stamp for [`Patch::offer`]: every vertex counts as not seen under it.
+    fn next_stamp(&mut self) -> u32 {
+        self.stamp += 1;
+        self.stamp
+    }
+
+    /// Appends local vertex `lv` to `out` the first time it is offered under `stamp`, if it has
+    /// a face outside the patch.
+    fn offer(&mut self, topo: &Topology, lv: u32, stamp: u32, out: &mut Vec<u32>) {
+        let seen = &mut self.seen[lv as usize];
+        if *seen != stamp {
+            *seen = stamp;
+            if self.has_outside_face(topo, self.verts[lv as usize]) {
+                out.push(lv);
+            }
+        }
     }
 
     /// Calls `f` with each local vertex joined to local vertex `lv` by an edge of a patch face.
@@ -246,6 +287,37 @@ fn edge_mate(topo: &Topology, f: u32, a: u32, b: u32) -> u32 {
         }
     }
     mate
+}
+
+/// [`edge_mate`] of the three edges `a - b`, `b - c`, `c - a` of triangle `f`, from one scan of
+/// the faces round `a` (edges `a - b` and `c - a`) and one round `b` (`b - c`).
+fn triangle_mates(topo: &Topology, f: u32, a: u32, b: u32, c: u32) -> [u32; 3] {
+    let mut mates = [NO_MATE; 3];
+    let put = |slot: &mut u32, g: u32| *slot = if *slot == NO_MATE { g } else { MANY_MATES };
+    for &g in topo.vertex_faces(a) {
+        if g == f {
+            continue;
+        }
+        let gv = topo.face(g);
+        // A triangle holding both ends has the edge; an n-gon is checked.
+        let tri = gv.len() == 3;
+        if if tri { gv.contains(&b) } else { topo.face_has_edge(g, a, b) } {
+            put(&mut mates[0], g);
+        }
+        if if tri { gv.contains(&c) } else { topo.face_has_edge(g, c, a) } {
+            put(&mut mates[2], g);
+        }
+    }
+    for &g in topo.vertex_faces(b) {
+        if g == f {
+            continue;
+        }
+        let gv = topo.face(g);
+        if if gv.len() == 3 { gv.contains(&c) } else { topo.face_has_edge(g, b, c) } {
+            put(&mut mates[1], g);
+        }
+    }
+    mates
 }
 
 /// A convex quad in the chart, corners counter-clockwise: a level box `B^i`, with the unit

@@ -81,13 +81,15 @@ impl<'a> Tagger<'a> {
         let patch = Patch::new(topo, &seed.level0);
         let chart = Chart::new(opts.chart, &seed, topo, &patch);
         let n0 = patch.faces.len();
+        let mut level = Vec::with_capacity(patch.faces.capacity()); // see `Chart::new`
+        level.resize(n0, 0);
         let mut t = Tagger {
             topo,
             opts,
             seed,
             patch,
             chart,
-            level: vec![0; n0],
+            level,
             outer_vertex: Vec::new(),
             visit: Vec::new(),
             outer: Vec::new(),

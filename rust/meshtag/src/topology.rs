@@ -182,6 +182,24 @@ pub(crate) const ABSENT: u32 = u32::MAX;
 pub(crate) struct Scratch {
     pub faces: Vec<u32>,
     pub verts: Vec<u32>,
+    /// The last patch's arrays, emptied, kept for their capacity: a tag of the same size as
+    /// the last one allocates and copies nothing while its patch grows.
+    pub patch: PatchBuffers,
+}
+
+/// The growable arrays of a [`crate::leveling::Patch`], empty between tags.
+#[derive(Debug, Default)]
+pub(crate) struct PatchBuffers {
+    pub faces: Vec<u32>,
+    pub ring: Vec<u32>,
+    pub corners: Vec<u32>,
+    pub corner_offsets: Vec<u32>,
+    pub mates: Vec<u32>,
+    pub verts: Vec<u32>,
+    pub vertex_ring: Vec<u32>,
+    pub frontier: Vec<u32>,
+    pub spare: Vec<u32>,
+    pub seen: Vec<u32>,
 }
 
 /// Scratch arrays kept for the next tag; one per tag running at once.
@@ -201,6 +219,7 @@ impl Topology {
         kept.unwrap_or_else(|| Scratch {
             faces: vec![ABSENT; self.num_faces()],
             verts: vec![ABSENT; self.num_vertices()],
+            patch: PatchBuffers::default(),
         })
     }
 
