@@ -57,6 +57,8 @@ struct Tagger<'a> {
     chart: Chart,
     /// Level per local face, -1 while untagged.
     level: Vec<i32>,
+    /// The patch faces with no level yet, in increasing local order.
+    untagged: Vec<u32>,
     /// Per local vertex: on the patch's outer frontier or on a mesh border (cached).
     outer_vertex: Vec<Option<bool>>,
     /// Local vertices outside the last box (anchor candidates), and how many patch vertices
@@ -90,6 +92,7 @@ impl<'a> Tagger<'a> {
             patch,
             chart,
             level,
+            untagged: Vec::new(),
             outer_vertex: Vec::new(),
             visit: Vec::new(),
             outer: Vec::new(),
@@ -236,11 +239,10 @@ impl<'a> Tagger<'a> {
 
     /// Whether an untagged patch face shares a vertex with the region (growth still possible).
     fn has_untagged_neighbour(&self) -> bool {
-        (0..self.patch.faces.len()).any(|lf| {
-            self.level[lf] < 0
-                && self.patch.face_corners(lf).iter().any(|&lv| {
-                    self.topo.vertex_faces(self.patch.verts[lv as usize]).iter().any(|&g| self.in_region(g))
-                })
+        self.untagged.iter().any(|&lf| {
+            self.patch.face_corners(lf as usize).iter().any(|&lv| {
+                self.topo.vertex_faces(self.patch.verts[lv as usize]).iter().any(|&g| self.in_region(g))
+            })
         })
     }
 
@@ -276,6 +278,7 @@ impl<'a> Tagger<'a> {
             self.chart.extend(self.topo, &self.patch, first);
             self.open.extend(self.open_seen as u32..self.patch.verts.len() as u32);
             self.open_seen = self.patch.verts.len();
+            self.untagged.extend(self.level.len() as u32..self.patch.faces.len() as u32);
             self.level.resize(self.patch.faces.len(), -1);
             self.outer_vertex.clear();
             self.stats.rings = self.patch.rings;
@@ -311,8 +314,9 @@ impl<'a> Tagger<'a> {
         // B^i's: an exact, cheap first test.
         let (lo, hi) = ring.outer.bounds();
         let (lo, hi) = (lo - self.tol, hi + self.tol);
-        for lf in 0..self.patch.faces.len() {
-            if self.level[lf] >= 0 || (!robust && self.patch.ring[lf] < i) {
+        for &lf in &self.untagged {
+            let lf = lf as usize;
+            if !robust && self.patch.ring[lf] < i {
                 continue;
             }
             let corners = self.patch.face_corners(lf);
@@ -357,6 +361,8 @@ impl<'a> Tagger<'a> {
                 self.hit_boundary = true;
             }
         }
+        let level = &self.level;
+        self.untagged.retain(|&lf| level[lf as usize] < 0);
         self.sort_level(&ring.inner, admitted)
     }
 

@@ -22,6 +22,9 @@ pub struct Topology {
     positions: Vec<DVec3>,
     face_offsets: Vec<u32>,
     face_vertices: Vec<u32>,
+    /// Every face is a triangle: face `f` is `face_vertices[3f..3f + 3]`, found without the
+    /// offsets (one memory access fewer per face, which a large mesh pays as a cache miss).
+    all_triangles: bool,
     vertex_face_offsets: Vec<u32>,
     vertex_faces: Vec<u32>,
 }
@@ -43,9 +46,12 @@ impl Topology {
         validate_positions(&positions)?;
         let (vertex_face_offsets, vertex_faces) =
             build_vertex_faces(positions.len(), &face_offsets, &face_vertices)?;
+        let all_triangles = face_vertices.len() == 3 * (face_offsets.len() - 1)
+            && face_offsets.par_iter().enumerate().all(|(f, &o)| o as usize == 3 * f);
         Ok(Topology {
             scratch: ScratchPool::default(),
             positions,
+            all_triangles,
             face_offsets,
             face_vertices,
             vertex_face_offsets,
@@ -78,6 +84,9 @@ impl Topology {
     #[inline]
     pub fn face(&self, f: u32) -> &[u32] {
         let f = f as usize;
+        if self.all_triangles {
+            return &self.face_vertices[3 * f..3 * f + 3];
+        }
         &self.face_vertices[self.face_offsets[f] as usize..self.face_offsets[f + 1] as usize]
     }
 
