@@ -39,11 +39,24 @@ through ``bmesh`` without ``update_edit_mesh`` (which the viewport does not show
 not seen until the next notified edit.
 Blender tags the object's geometry itself after every change of an add-on property with an
 update callback (the sidebar settings), after the callback has run; that tag cannot be told
-from an edit made at the same moment, so the change after a sidebar change re-reads.
+from an edit made at the same moment, so after a sidebar change the mesh is not trusted.
+
+Spot checks
+-----------
+An untrusted mesh is not re-read whole when the cached topology still has the edit BMesh's
+vertex and face counts: the wound is tagged on the cached topology, and the BMesh is compared
+with it on everything that tag read (``meshtag.Tag.support``: the faces round the patch's
+vertices, their vertex lists, their vertices' positions -- a mesh that agrees on these gives
+the same tag; the core's property tests check this), plus the faces the wound covered before
+(their old members are cleared by index). If all agree, the result is exactly what a full
+re-read would give, for a few milliseconds of region-sized BMesh reads instead of a
+whole-mesh conversion; if not, the mesh is re-read and the wound tagged again. A spot check
+vouches for that region only, so the mesh stays untrusted afterwards.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import bpy
@@ -62,6 +75,13 @@ class MeshData:
     corner_vert: np.ndarray  # int32 (C,)
     topology: object
     builds: int = 1
+    _fan_sizes: np.ndarray | None = None
+
+    def fan_sizes(self) -> np.ndarray:
+        """Faces round each vertex (int64 (N,)); computed once per ``MeshData``."""
+        if self._fan_sizes is None:
+            self._fan_sizes = np.bincount(self.corner_vert, minlength=self.num_vertices)
+        return self._fan_sizes
 
     @property
     def num_faces(self) -> int:
@@ -73,7 +93,7 @@ class MeshData:
 
 
 _CACHE: dict[int, MeshData] = {}
-_STATS = {"builds": 0, "hits": 0, "trusted": 0}
+_STATS = {"builds": 0, "hits": 0, "trusted": 0, "spot_checked": 0, "spot_check_failed": 0}
 # mesh key -> the cached MeshData the edit BMesh is known to equal (no geometry update since)
 _TRUSTED: dict[int, MeshData] = {}
 
@@ -106,8 +126,13 @@ def edit_bmesh(mesh):
 
 
 def cache_stats() -> dict[str, int]:
-    """How often ``topology`` built a new ``Topology`` or reused the cached one."""
+    """How often ``topology`` built a new ``Topology`` or reused the cached one, an Edit Mode
+    lookup trusted it, and a spot check passed or failed."""
     return dict(_STATS)
+
+
+def count(name: str) -> None:
+    _STATS[name] += 1
 
 
 def read_positions(mesh) -> np.ndarray:
@@ -269,6 +294,56 @@ def edit_topology(obj) -> MeshData:
         md = topology(me)
     _TRUSTED[key] = md
     return md
+
+
+def edit_topology_cached(obj) -> tuple[MeshData, bool]:
+    """``(md, exact)`` for an object in Edit Mode, reading the whole edit mesh only if needed.
+
+    ``exact``: ``md`` is known to equal the edit BMesh (trusted, or read just now). Otherwise
+    ``md`` is the cached topology, with the BMesh's vertex and face counts but possibly out of
+    date: the caller tags with it and then ``spot_check``s what the tag read ("Spot checks"
+    in the module docstring), falling back to ``edit_topology`` if that fails."""
+    key = obj.data.session_uid
+    _install()
+    bpy.context.evaluated_depsgraph_get()  # pending updates reach the handler
+    md = _TRUSTED.get(key)
+    if md is None or _CACHE.get(key) is not md:
+        md = _CACHE.get(key)
+        if md is not None and _edit_counts(obj.data) == (md.num_vertices, md.num_faces):
+            return md, False
+    return edit_topology(obj), True
+
+
+def spot_check(obj, md: MeshData, fans, faces, points) -> bool:
+    """Whether the edit BMesh agrees with ``md`` on ``fans`` (faces round those vertices),
+    ``faces`` (their vertex lists, in order) and ``points`` (positions, exactly): what a tag
+    read (``meshtag.Tag.support``). O(len of the arguments), a Python loop over BMesh elements
+    (~4 us per face): for a wound, a few milliseconds, against ~15 ms (100k faces) to ~0.2 s
+    (1M) for converting the whole edit mesh."""
+    bm = edit_bmesh(obj.data)
+    if (len(bm.verts), len(bm.faces)) != (md.num_vertices, md.num_faces):
+        return False
+    bv, bf = bm.verts, bm.faces
+    bv.ensure_lookup_table()  # O(1) while no element was added or removed
+    bf.ensure_lookup_table()
+    bv.index_update()  # O(1) unless an edit left the indices dirty
+    points = np.asarray(points, dtype=np.int64)
+    got = np.array([bv[v].co[:] for v in points.tolist()], dtype=np.float32).reshape(-1, 3)
+    if not np.array_equal(got, md.positions[points]):
+        return False
+    faces = np.asarray(faces, dtype=np.int64)
+    lists = [[v.index for v in bf[f].verts] for f in faces.tolist()]
+    sizes = np.fromiter(map(len, lists), np.int64, len(lists))
+    if not np.array_equal(sizes, face_sizes(md, faces)):
+        return False
+    flat = np.fromiter(itertools.chain.from_iterable(lists), np.int64)
+    if not np.array_equal(flat, md.corner_vert[face_corners(md, faces)]):
+        return False
+    # Each cached face round a fan vertex is in ``faces``, now known to hold that vertex in
+    # the BMesh too; the same number of faces round it leaves no room for another.
+    fans = np.asarray(fans, dtype=np.int64)
+    sizes = np.fromiter((len(bv[v].link_faces) for v in fans.tolist()), np.int64, len(fans))
+    return bool(np.array_equal(sizes, md.fan_sizes()[fans]))
 
 
 # ---------------------------------------------------------------------------------------------

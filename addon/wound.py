@@ -213,6 +213,8 @@ class Plan:
     corners: np.ndarray  # int64 corners of the tagged faces
     corner_uv: np.ndarray  # float32 (len(corners), 2)
     depth: float  # scene units
+    # ``md`` is known to equal the whole mesh; False: only what the tag read was checked
+    exact: bool = True
 
 
 def _tag(md, s: Settings):
@@ -232,25 +234,46 @@ def _tag(md, s: Settings):
         raise WoundError(f"the tagging core failed: {exc}") from exc
 
 
-def mesh_data(obj) -> mesh_bridge.MeshData:
-    """The (cached) topology of ``obj``'s mesh as it is now, in Object or Edit Mode."""
+def mesh_data(obj, cached: bool = False):
+    """The (cached) topology of ``obj``'s mesh as it is now, in Object or Edit Mode.
+
+    ``cached``: returns ``(md, exact)``; in Edit Mode ``md`` may then be a cached topology
+    still to be spot-checked (``exact`` False, see ``plan``)."""
     me = obj.data
     try:
         if obj.mode == "EDIT":
+            if cached:
+                return mesh_bridge.edit_topology_cached(obj)
             return mesh_bridge.edit_topology(obj)
-        return mesh_bridge.topology(me)
+        md = mesh_bridge.topology(me)
+        return (md, True) if cached else md
     except ImportError as exc:
         raise WoundError(f"the meshtag package is not installed: {exc}") from exc
     except ValueError as exc:
         raise WoundError(f"the tagging core rejected mesh {me.name!r}: {exc}") from exc
 
 
-def plan(obj, s: Settings, md: mesh_bridge.MeshData | None = None) -> Plan:
-    """Validate ``s`` against ``obj``'s mesh and compute the wound. Writes nothing."""
-    if md is None:
-        md = mesh_data(obj)
+def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
+    """Validate ``s`` against ``obj``'s mesh and compute the wound. Writes nothing.
+
+    In Edit Mode a cached topology that may be out of date is used if the edit mesh agrees
+    with it on everything the tag read, and on ``also_faces`` (the faces the wound covered
+    before, whose old members the write clears): a region-sized check instead of reading the
+    whole edit mesh again (``mesh_bridge.spot_check``)."""
+    md, exact = mesh_data(obj, cached=True)
     s.validate(md.num_faces)
     tag = _tag(md, s)
+    if not exact:
+        fans, faces, points = tag.support()
+        if also_faces is not None:
+            faces = np.union1d(faces, also_faces)
+        if mesh_bridge.spot_check(obj, md, fans, faces, points):
+            mesh_bridge.count("spot_checked")
+        else:
+            mesh_bridge.count("spot_check_failed")
+            md, exact = mesh_data(obj), True
+            s.validate(md.num_faces)
+            tag = _tag(md, s)
     L = int(tag.levels_reached)
     lo = np.asarray(tag.level_offsets, dtype=np.int64)
     faces = np.asarray(tag.faces, dtype=np.int64)
@@ -283,6 +306,7 @@ def plan(obj, s: Settings, md: mesh_bridge.MeshData | None = None) -> Plan:
         corners,
         corner_uv,
         depth_scene_units(obj, s),
+        exact,
     )
 
 
@@ -381,7 +405,12 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev=None) -> N
     me = obj.data
     md = p.md
     edit = obj.mode == "EDIT"
-    writer = mesh_bridge.EditMeshWriter(obj, md) if edit else mesh_bridge.MeshWriter(obj)
+    # only a topology known to equal the whole edit mesh is trusted afterwards
+    writer = (
+        mesh_bridge.EditMeshWriter(obj, md if p.exact else None)
+        if edit
+        else mesh_bridge.MeshWriter(obj)
+    )
     n = names(w, p.levels_reached)
     if prev is None:
         prev_faces = prev_levels = np.empty(0, dtype=np.int64)
@@ -546,8 +575,8 @@ def rebuild_wound(obj, name) -> None:
     s.validate(None)
     w = entry.name
     if obj.mode == "EDIT":
-        p = plan(obj, s)
         last = _LAST.get((obj.data.session_uid, w))
+        p = plan(obj, s, None if last is None else last[0])
         if last is not None and last[2] is p.md:  # same topology as when we last wrote
             with suspended():
                 _write(obj, w, p, s, entry, entry.albedo, last[:2])

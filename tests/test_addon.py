@@ -520,6 +520,60 @@ def test_sidebar_change_in_edit_mode_after_an_unflushed_edit(suzanne, bridge):
     check_matches_reference(suzanne, "Wound", seed, 3)
 
 
+def test_edit_mode_spot_checks_what_the_tag_read_instead_of_rereading(suzanne, bridge):
+    """Untrusted (a sidebar change, an edit elsewhere), the add-on tags on its cached topology
+    and compares the edit BMesh with it on what that tag read: no whole-mesh re-read while
+    that agrees, a re-read when it does not -- and every result is the reference one."""
+    import bmesh
+
+    seed = suzanne["seed_face"]
+    object_mode()
+    _tag5, _ = reference_tag(suzanne, seed, 5)
+    _fans, _faces, points = _tag5.support()
+    pos, off, cv = mesh_arrays(suzanne.data)
+    far = np.setdiff1d(np.arange(len(pos)), points)
+    v_far = int(far[len(far) // 2])  # a vertex the level-5 wound never looks at
+    corner = int(np.flatnonzero(cv == v_far)[0])
+    f_far = int(np.searchsorted(off, corner, side="right") - 1)  # a face at that vertex
+    assert v_far in cv[off[f_far] : off[f_far + 1]]
+
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.mesh.add_wound(level=3)
+    s0 = bridge.cache_stats()
+    for lvl in (4, 2, 5):  # Blender tags the mesh after each: the last two are spot-checked
+        suzanne.wounds[0].level = lvl
+    s1 = bridge.cache_stats()
+    assert s1["spot_checked"] == s0["spot_checked"] + 2
+    assert (s1["builds"], s1["hits"], s1["spot_check_failed"]) == (
+        s0["builds"], s0["hits"], s0["spot_check_failed"])  # fmt: skip
+    # an edit outside what the wound reads: still no re-read, and the result is exact
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.verts.ensure_lookup_table()
+    bm.verts[v_far].co.z += 0.05
+    bmesh.update_edit_mesh(suzanne.data, loop_triangles=False, destructive=False)
+    suzanne.wounds[0].level = 5
+    s2 = bridge.cache_stats()
+    assert s2["spot_checked"] == s1["spot_checked"] + 1 and s2["builds"] == s1["builds"]
+    # a wound at the moved vertex reads it: the check fails, the mesh is re-read
+    edit_with_active_face(suzanne, f_far)
+    assert bpy.ops.mesh.add_wound(level=2) == {"FINISHED"}
+    s3 = bridge.cache_stats()
+    assert s3["spot_check_failed"] == s2["spot_check_failed"] + 1
+    assert s3["builds"] == s2["builds"] + 1
+    # connectivity changed with the counts kept (an edge turned) next to the second wound
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.faces.ensure_lookup_table()
+    edge = next(e for e in bm.faces[f_far].edges if len(e.link_faces) == 2)
+    bmesh.ops.rotate_edges(bm, edges=[edge], use_ccw=False)
+    bmesh.update_edit_mesh(suzanne.data)
+    wound_b = suzanne.wounds[1].name
+    suzanne.wounds[1].level = 3
+    assert bridge.cache_stats()["spot_check_failed"] == s3["spot_check_failed"] + 1
+    object_mode()
+    check_matches_reference(suzanne, "Wound", seed, 5)
+    check_matches_reference(suzanne, wound_b, f_far, 3)
+
+
 def test_edit_mode_trust_is_forgotten_on_undo_and_unregister(suzanne, bridge):
     seed = suzanne["seed_face"]
     edit_with_active_face(suzanne, seed)

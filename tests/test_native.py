@@ -270,6 +270,28 @@ def test_levels_zero_is_the_seed_quad(grid30):
     np.testing.assert_array_equal(tag.faces, [f, f + 1])
 
 
+def test_support_names_what_the_tag_read():
+    pos, tris = grid(30, jitter=0.3, seed=4)
+    topo = meshtag.Topology.from_triangles(pos, tris)
+    f = centre_face(30)
+    tag = topo.tag(f, 5)
+    fans, faces, points = tag.support()
+    for a in (fans, faces, points):
+        assert a.dtype == np.uint32 and a.ndim == 1
+        assert np.all(np.diff(a.astype(np.int64)) > 0)  # sorted, distinct
+    # the faces round the fans, and their vertices (numpy, from the triangle list)
+    round_fans = np.flatnonzero(np.isin(tris, fans).any(axis=1))
+    np.testing.assert_array_equal(faces, round_fans)
+    np.testing.assert_array_equal(points, np.unique(tris[faces]))
+    assert set(tag.vertices.tolist()) <= set(fans.tolist())
+    # moving every other vertex changes nothing
+    moved = pos.copy()
+    outside = np.setdiff1d(np.arange(len(pos)), points)
+    assert len(outside) > 0
+    moved[outside] += np.random.default_rng(1).normal(0.0, 0.4, (len(outside), 3))
+    assert_same(tag, meshtag.Topology.from_triangles(moved, tris).tag(f, 5))
+
+
 def test_border_stops_growth_and_is_reported():
     pos, tris = grid(4)
     topo = meshtag.Topology.from_triangles(pos, tris)

@@ -572,6 +572,21 @@ impl Tag {
         run_core(py, move || core.check(&topology).map_err(|e| Error::Invariant(e.to_string())))
     }
 
+    /// `(fans, faces, points)`, uint32 each, sorted: everything this tag read from the mesh --
+    /// the vertices whose faces it listed, the faces whose vertex lists it read, the vertices
+    /// whose positions it read. A mesh with the same counts that agrees on these gives the
+    /// same tag. O(support), GIL released.
+    #[allow(clippy::type_complexity)]
+    fn support<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> Result<(Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>), Error>
+    {
+        let (core, topology) = (Arc::clone(&self.core), Arc::clone(&self.topology));
+        let s = run_core(py, move || Ok(core.support(&topology)))?;
+        Ok((s.fans.into_pyarray(py), s.faces.into_pyarray(py), s.points.into_pyarray(py)))
+    }
+
     /// The faces of level `l` (a view into `faces`).
     fn level<'py>(&self, py: Python<'py>, l: i64) -> PyResult<Bound<'py, PyAny>> {
         let offsets = &self.core.level_offsets;

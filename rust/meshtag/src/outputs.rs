@@ -50,6 +50,19 @@ pub struct Tagging {
     pub seed_normal: DVec3,
     /// Work done, for tests and benchmarks.
     pub stats: TagStats,
+    /// The faces the tag visited (its patch), in the order it visited them.
+    pub patch_faces: Vec<u32>,
+}
+
+/// Everything a tag read from the mesh, as sorted, distinct indices: see [`Tagging::support`].
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Support {
+    /// Vertices whose list of faces was read: the patch's vertices.
+    pub fans: Vec<u32>,
+    /// Faces whose vertex list was read: the faces round `fans`.
+    pub faces: Vec<u32>,
+    /// Vertices whose position was read: the vertices of `faces`.
+    pub points: Vec<u32>,
 }
 
 /// Counters of one tag; they describe the work, not the result.
@@ -88,6 +101,26 @@ impl Tagging {
         let uv: Vec<DVec2> =
             self.vertex_uv.iter().map(|&[s, t]| DVec2::new(f64::from(s), f64::from(t))).collect();
         conformal_distortion(&polys, &positions, &uv)
+    }
+
+    /// What this tag read from `topo`, the mesh it ran on. A tag reads the mesh only through
+    /// the faces round the patch's vertices, those faces' vertex lists and their vertices'
+    /// positions; so on any mesh with the same vertex and face counts that agrees with `topo`
+    /// on the returned fans, faces and points, the same call gives the same result. The add-on
+    /// checks a cached topology against an edited mesh this way in O(region), where reading
+    /// the whole mesh again would cost O(n). O(support · log).
+    pub fn support(&self, topo: &crate::Topology) -> Support {
+        let mut fans: Vec<u32> =
+            self.patch_faces.iter().flat_map(|&f| topo.face(f).iter().copied()).collect();
+        fans.sort_unstable();
+        fans.dedup();
+        let mut faces: Vec<u32> = fans.iter().flat_map(|&v| topo.vertex_faces(v).iter().copied()).collect();
+        faces.sort_unstable();
+        faces.dedup();
+        let mut points: Vec<u32> = faces.iter().flat_map(|&f| topo.face(f).iter().copied()).collect();
+        points.sort_unstable();
+        points.dedup();
+        Support { fans, faces, points }
     }
 
     /// `(face, level)` pairs of every tagged face.

@@ -647,6 +647,7 @@ impl<'a> Tagger<'a> {
             }
         }
         stats.patch_faces = self.patch.faces.len() as u32;
+        let patch_faces = self.patch.faces.clone();
         stats.patch_vertices = self.patch.verts.len() as u32;
         Tagging {
             options: self.opts,
@@ -664,6 +665,7 @@ impl<'a> Tagger<'a> {
             seed_center: self.seed.center,
             seed_normal: self.seed.normal,
             stats,
+            patch_faces,
         }
     }
 }

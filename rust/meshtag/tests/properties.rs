@@ -99,6 +99,40 @@ proptest! {
     }
 
     #[test]
+    fn a_tag_depends_only_on_what_its_support_names(seed: u64, opts in options(), levels in 1u32..9) {
+        // Move every vertex outside the support and turn every face outside it round: the
+        // same call must give the same result (what lets the add-on check a cached topology
+        // against an edited mesh in O(region)).
+        let mut rng = Rng(seed);
+        let mut mesh = mixed_polygons(20, &mut rng);
+        for p in &mut mesh.positions {
+            *p += DVec3::new(0.3 * (rng.f64() - 0.5), 0.3 * (rng.f64() - 0.5), 0.4 * rng.f64());
+        }
+        let topo = mesh.topology();
+        let face = rng.below(topo.num_faces()) as u32;
+        let tag = topo.tag(face, levels, &opts).unwrap();
+        let support = tag.support(&topo);
+        prop_assert!(support.fans.windows(2).all(|w| w[0] < w[1]));
+        let mut other = Mesh::new();
+        for (v, p) in mesh.positions.iter().enumerate() {
+            let moved = *p + DVec3::new(rng.f64() - 0.5, rng.f64() - 0.5, 2.0 * rng.f64());
+            other.positions.push(if support.points.binary_search(&(v as u32)).is_ok() { *p } else { moved });
+        }
+        let mut outside = 0;
+        for f in 0..mesh.num_faces() {
+            let mut vs = mesh.face(f).to_vec();
+            if support.faces.binary_search(&(f as u32)).is_err() {
+                vs.reverse();
+                outside += 1;
+            }
+            other.push_face(&vs);
+        }
+        prop_assume!(outside > 0);
+        let again = other.topology().tag(face, levels, &opts).unwrap();
+        prop_assert_eq!(&tag, &again);
+    }
+
+    #[test]
     fn borders_and_holes(seed: u64, opts in options(), levels in 1u32..9) {
         let mut rng = Rng(seed);
         let grid = jittered_grid(24, 0.6, &mut rng, |_, _| 0.0);

@@ -125,6 +125,16 @@ class Tag:
 
         Raises RuntimeError naming the broken promise (a bug in meshtag, not in the input).
         """
+    def support(
+        self,
+    ) -> tuple[npt.NDArray[np.uint32], npt.NDArray[np.uint32], npt.NDArray[np.uint32]]:
+        """``(fans, faces, points)``, sorted: what the tag read from the mesh.
+
+        The vertices whose faces it listed, the faces whose vertex lists it read, and the
+        vertices whose positions it read. On a mesh with the same vertex and face counts that
+        agrees on these, the same call gives the same tag (the add-on checks an edited mesh
+        against its cached topology this way, in O(region) instead of re-reading it).
+        """
     def level(self, l: int) -> npt.NDArray[np.uint32]:  # noqa: E741
         """The faces of level ``l`` (a view into ``faces``); IndexError past levels_reached."""
 
