@@ -159,6 +159,24 @@ fn signed_area(uv: &[DVec2], poly: &[u32]) -> f64 {
 /// triangulated disk (polygons are fan-triangulated). `faces` are the region's faces as local
 /// vertex lists; `uv` is changed in place. O(region · iterations).
 pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
+    let report = unfold_uv(faces, positions, uv);
+    if report.flipped > 0 && faces.iter().all(|p| signed_area(uv, p) > 0.0) {
+        // The repair bends the map where it folded (uniform weights, or a fixed boundary):
+        // polish it back towards conformal, the rim held so the UV still fills the box.
+        let rim = rim_mask(faces, uv.len());
+        let movable: Vec<bool> = rim.iter().map(|&r| !r).collect();
+        conformal_polish(faces, positions, uv, &movable, POLISH_SWEEPS);
+    }
+    report
+}
+
+/// Sweeps of [`conformal_polish`] after a repair. Measured on the nefertiti bust (examples in
+/// docs/evaluation.md): the area-weighted sigma1/sigma2 of a repaired cheek at level 6 goes
+/// 1.294 -> 1.155 (5 sweeps) -> 1.138 (20); 10 costs about 1 ms per 750 faces.
+const POLISH_SWEEPS: usize = 10;
+
+/// [`flip_free_uv`] without the polish.
+fn unfold_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
     let n = uv.len();
     let flipped_faces = |uv: &[DVec2]| faces.iter().filter(|p| signed_area(uv, p) <= 0.0).count();
     let flipped = flipped_faces(uv) as u32;
@@ -408,6 +426,145 @@ fn conformal_distortion(faces: &[Vec<u32>], positions: &[DVec3], uv: &[DVec2]) -
     if area > 0.0 { sum / area } else { 1.0 }
 }
 
+/// Vertices on the boundary of the region (on an edge with one region face).
+fn rim_mask(faces: &[Vec<u32>], n: usize) -> Vec<bool> {
+    let mut edges: FxHashMap<(u32, u32), u32> = FxHashMap::default();
+    for p in faces {
+        for j in 0..p.len() {
+            let (a, b) = (p[j], p[(j + 1) % p.len()]);
+            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut rim = vec![false; n];
+    for (&(a, b), &count) in &edges {
+        if count == 1 {
+            rim[a as usize] = true;
+            rim[b as usize] = true;
+        }
+    }
+    rim
+}
+
+/// Lowers the conformal distortion of `uv` by moving the `movable` vertices one at a time,
+/// never folding a face: each takes a gradient step on the area-weighted MIPS energy
+/// (sigma1/sigma2 + sigma2/sigma1) of its fan-split faces, with a backtracking line search
+/// that keeps the energy falling and every one of its faces at positive area (the energy grows
+/// without bound as a face degenerates, so it is a barrier too). A flip-free `uv` stays
+/// flip-free. O(sweeps · region).
+fn conformal_polish(
+    faces: &[Vec<u32>],
+    positions: &[DVec3],
+    uv: &mut [DVec2],
+    movable: &[bool],
+    sweeps: usize,
+) {
+    // Per triangle: corners, area, and h_k: the gradients of the barycentric coordinates in
+    // the triangle's isometric flattening, so that the map's Jacobian is sum_k uv_k h_k^T.
+    struct Tri {
+        c: [u32; 3],
+        area: f64,
+        h: [DVec2; 3],
+    }
+    let mut tris: Vec<Tri> = Vec::new();
+    for p in faces {
+        for k in 1..p.len() - 1 {
+            let c = [p[0], p[k], p[k + 1]];
+            let e = positions[c[1] as usize] - positions[c[0] as usize];
+            let f = positions[c[2] as usize] - positions[c[0] as usize];
+            let normal = e.cross(f);
+            let area = 0.5 * normal.length();
+            if area <= 0.0 || !area.is_finite() {
+                // A degenerate face adds no energy, but must not fold either.
+                tris.push(Tri { c, area: 0.0, h: [DVec2::ZERO; 3] });
+                continue;
+            }
+            let x = e.normalize();
+            let y = normal.normalize().cross(x);
+            let s = glam::DMat2::from_cols(DVec2::new(e.length(), 0.0), DVec2::new(f.dot(x), f.dot(y)));
+            let g = s.inverse(); // rows: gradients of the 2nd and 3rd barycentric coordinates
+            let (g1, g2) = (g.row(0), g.row(1));
+            tris.push(Tri { c, area, h: [-(g1 + g2), g1, g2] });
+        }
+    }
+    let mut incident: Vec<Vec<(u32, u8)>> = vec![Vec::new(); uv.len()];
+    for (t, tri) in tris.iter().enumerate() {
+        for (k, &v) in tri.c.iter().enumerate() {
+            if movable[v as usize] {
+                incident[v as usize].push((t as u32, k as u8));
+            }
+        }
+    }
+    // Energy of one triangle, or None if folded (at the float32 precision of the output).
+    let energy = |uv: &[DVec2], tri: &Tri| -> Option<f64> {
+        let at = |j: usize| uv[tri.c[j] as usize].as_vec2().as_dvec2();
+        if (at(1) - at(0)).perp_dot(at(2) - at(0)) <= 0.0 {
+            return None;
+        }
+        if tri.area == 0.0 {
+            return Some(0.0);
+        }
+        let j = jacobian(uv, tri.c, tri.h);
+        let det = j.determinant();
+        (det > 0.0).then(|| tri.area * (j.x_axis.length_squared() + j.y_axis.length_squared()) / det)
+    };
+    fn jacobian(uv: &[DVec2], c: [u32; 3], h: [DVec2; 3]) -> glam::DMat2 {
+        // J[r][s] = sum_k uv_k[r] h_k[s]; columns of a DMat2 are J's columns (index s).
+        let mut j = glam::DMat2::ZERO;
+        for k in 0..3 {
+            let w = uv[c[k] as usize];
+            j.x_axis += w * h[k].x;
+            j.y_axis += w * h[k].y;
+        }
+        j
+    }
+    let local = |uv: &[DVec2], inc: &[(u32, u8)]| -> Option<f64> {
+        inc.iter().map(|&(t, _)| energy(uv, &tris[t as usize])).sum()
+    };
+    for _ in 0..sweeps {
+        for v in 0..uv.len() {
+            let inc = &incident[v];
+            if inc.is_empty() {
+                continue;
+            }
+            let Some(before) = local(uv, inc) else { continue };
+            let (mut grad, mut reach) = (DVec2::ZERO, f64::INFINITY);
+            for &(t, k) in inc {
+                let tri = &tris[t as usize];
+                if tri.area == 0.0 {
+                    continue;
+                }
+                let j = jacobian(uv, tri.c, tri.h);
+                let (n, det) = (j.x_axis.length_squared() + j.y_axis.length_squared(), j.determinant());
+                let h = tri.h[k as usize];
+                let jh = j * h; // d(N)/d(uv_k) = 2 J h
+                let cof = glam::DMat2::from_cols(
+                    DVec2::new(j.y_axis.y, -j.y_axis.x),
+                    DVec2::new(-j.x_axis.y, j.x_axis.x),
+                );
+                let ch = cof * h; // d(det J)/d(uv_k)
+                grad += tri.area * (2.0 * jh * det - n * ch) / (det * det);
+                for m in 1..3 {
+                    reach = reach.min(uv[v].distance(uv[tri.c[(k as usize + m) % 3] as usize]));
+                }
+            }
+            let len = grad.length();
+            if len == 0.0 || !len.is_finite() || !reach.is_finite() {
+                continue;
+            }
+            let old = uv[v];
+            let mut step = grad * (0.25 * reach / len);
+            for _ in 0..8 {
+                uv[v] = old - step;
+                if local(uv, inc).is_some_and(|e| e < before) {
+                    break;
+                }
+                uv[v] = old;
+                step *= 0.5;
+            }
+        }
+    }
+}
+
 /// Gauss-Seidel sweeps of the mean-value embedding, at most, and the vertex updates it may
 /// spend in all (about 0.1 s).
 const MEAN_VALUE_SWEEPS: usize = 4000;
@@ -487,4 +644,48 @@ fn tutte_on_circle(
         uv[v] = x[v];
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 6 x 6 grid of unit squares (two triangles each), flat, with a UV whose interior is
+    /// pushed into one corner: flip-free but far from conformal.
+    fn squeezed_grid() -> (Vec<Vec<u32>>, Vec<DVec3>, Vec<DVec2>) {
+        let n = 6u32;
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let mut faces = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                faces.push(vec![id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                faces.push(vec![id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let mut positions = Vec::new();
+        let mut uv = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let (x, y) = (f64::from(i) / f64::from(n), f64::from(j) / f64::from(n));
+                positions.push(DVec3::new(x, y, 0.0));
+                uv.push(DVec2::new(x * x, y * y)); // monotone: no fold, strongly non-conformal
+            }
+        }
+        (faces, positions, uv)
+    }
+
+    #[test]
+    fn polish_lowers_the_distortion_and_folds_nothing() {
+        let (faces, positions, mut uv) = squeezed_grid();
+        let before = conformal_distortion(&faces, &positions, &uv);
+        let rim = rim_mask(&faces, uv.len());
+        let movable: Vec<bool> = rim.iter().map(|&r| !r).collect();
+        let fixed: Vec<DVec2> = (0..uv.len()).filter(|&v| rim[v]).map(|v| uv[v]).collect();
+        conformal_polish(&faces, &positions, &mut uv, &movable, POLISH_SWEEPS);
+        let after = conformal_distortion(&faces, &positions, &uv);
+        assert!(after < 0.9 * before, "sigma1/sigma2 {before:.3} -> {after:.3}");
+        assert!(faces.iter().all(|p| signed_area(&uv, p) > 0.0), "a face folded");
+        let still: Vec<DVec2> = (0..uv.len()).filter(|&v| rim[v]).map(|v| uv[v]).collect();
+        assert_eq!(fixed, still, "the rim moved");
+    }
 }
