@@ -159,21 +159,35 @@ fn signed_area(uv: &[DVec2], poly: &[u32]) -> f64 {
 /// triangulated disk (polygons are fan-triangulated). `faces` are the region's faces as local
 /// vertex lists; `uv` is changed in place. O(region · iterations).
 pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
+    let before = uv.to_vec();
     let report = unfold_uv(faces, positions, uv);
     if report.flipped > 0 && faces.iter().all(|p| signed_area(uv, p) > 0.0) {
         // The repair bends the map where it folded (uniform weights, or a fixed boundary):
-        // polish it back towards conformal, the rim held so the UV still fills the box.
+        // polish it back towards conformal where it moved vertices and a few rings round,
+        // the rim held so that the UV still fills the box.
+        let mut near: Vec<bool> = (0..uv.len()).map(|v| uv[v] != before[v]).collect();
+        for _ in 0..POLISH_RINGS {
+            let mut wider = near.clone();
+            for p in faces.iter().filter(|p| p.iter().any(|&v| near[v as usize])) {
+                for &v in p {
+                    wider[v as usize] = true;
+                }
+            }
+            near = wider;
+        }
         let rim = rim_mask(faces, uv.len());
-        let movable: Vec<bool> = rim.iter().map(|&r| !r).collect();
+        let movable: Vec<bool> = (0..uv.len()).map(|v| near[v] && !rim[v]).collect();
         conformal_polish(faces, positions, uv, &movable, POLISH_SWEEPS);
     }
     report
 }
 
-/// Sweeps of [`conformal_polish`] after a repair. Measured on the nefertiti bust (examples in
-/// docs/evaluation.md): the area-weighted sigma1/sigma2 of a repaired cheek at level 6 goes
-/// 1.294 -> 1.155 (5 sweeps) -> 1.138 (20); 10 costs about 1 ms per 750 faces.
+/// Sweeps of [`conformal_polish`] after a repair, and the rings round the repaired vertices it
+/// may move. On the nefertiti bust (docs/evaluation.md, part 3) the area-weighted
+/// sigma1/sigma2 of a repaired cheek at level 6 goes from 1.294 to 1.155 with 5 sweeps over
+/// the whole region, 1.138 with 20.
 const POLISH_SWEEPS: usize = 10;
+const POLISH_RINGS: usize = 4;
 
 /// [`flip_free_uv`] without the polish.
 fn unfold_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
