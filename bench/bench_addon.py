@@ -10,17 +10,17 @@ grid -- in one run:
     call on the mesh after entering Edit Mode: reads the edit mesh and builds the topology;
     median of 3, each in a new Edit Mode session with the caches cleared) and warm (further
     wounds in the same Edit Mode session, each after a new active face is set through
-    ``bmesh.update_edit_mesh``, which Blender reports as a geometry update: the edit mesh is
-    re-read and compared, the topology reused);
+    ``bmesh.update_edit_mesh``, which Blender reports as a geometry update: the wound is
+    tagged on the cached topology and the edit mesh spot-checked on what the tag read);
   * Add Wound, "next, select-only": the same, with the new active face set without
     ``update_edit_mesh`` -- like a click in the viewport, which tags selection only -- so the
     add-on trusts its cached topology without re-reading the edit mesh;
   * a level change from the sidebar (``obj.wounds[0].level = ...``) in Object Mode (bulk
     writes on the mesh) and in Edit Mode (region-sized writes on the edit BMesh). Blender
     tags the object's geometry after every add-on property update, so each Edit Mode change
-    re-reads the edit mesh;
+    after the first is spot-checked (region-sized BMesh reads), not trusted;
   * ``wound.rebuild_wound`` in Edit Mode with nothing changed in between (a script or
-    batch call: the trusted path, no re-read).
+    batch call: no whole-mesh read).
 Medians of ``--repeat`` runs, in milliseconds; a Markdown table on stdout, with the load
 average at the start and the end of the run.
 """
@@ -211,13 +211,15 @@ def main():
         f"load average (1/5/15 min) at start {' / '.join(f'{x:.2f}' for x in load_start)}, "
         f"at end {' / '.join(f'{x:.2f}' for x in load_end)}, {os.cpu_count()} CPUs; "
         f"topology cache over the run: {stats['builds']} builds, {stats['hits']} re-read and "
-        f"equal, {stats.get('trusted', 0)} trusted without a re-read"
+        f"equal, {stats.get('trusted', 0)} trusted without a re-read, "
+        f"{stats.get('spot_checked', 0)} spot-checked, {stats.get('spot_check_failed', 0)} "
+        "spot checks failed (then re-read)"
     )
     print()
     print(
         "| mesh | faces | 8× Select More | Add Wound, first | speed-up | Add Wound, next "
         "| speed-up | Add Wound, next, select-only | speed-up | level change, Object Mode "
-        "| level change, Edit Mode | rebuild_wound, Edit Mode, trusted |"
+        "| level change, Edit Mode | rebuild_wound, Edit Mode, nothing changed |"
     )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:

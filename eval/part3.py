@@ -206,7 +206,12 @@ def section3(r: dict) -> list[str]:
     exp_flips = sum(row["exp"]["flipped"] for row in r["rows"])
     flip_rows = [f"{row['region']} L{row['level']} ({row['exp']['flipped']})"
                  for row in r["rows"] if row["exp"]["flipped"]]
-    same_worse = [f"{row['region']} L{row['level']}" for row in r["rows"]
+    same_worse = [f"{row['region']} L{row['level']} ({row['exp']['distortion']:.3f} against "
+                  f"{row['plane_same']['distortion']:.3f}; the projection loses "
+                  f"{100 * row['projected_area_loss']:.0f}% of the area there"
+                  + (f" and folds {row['plane_same']['flipped']} triangles"
+                     if row["plane_same"]["flipped"] else "") + ")"
+                  for row in r["rows"]
                   if row["exp"]["distortion"] > row["plane_same"]["distortion"]]
     tag_worse = [f"{row['region']} L{row['level']}" for row in r["rows"]
                  if row["exp"]["distortion"] > row["planar"]["distortion"]]
@@ -215,7 +220,8 @@ def section3(r: dict) -> list[str]:
     out += [
         "",
         f"- Faces the raw exponential map folds, all rows: **{raw_folds}**; the wound UV "
-        "(`vertex_uv`, what the add-on writes) repairs them (README, \"How it works\").",
+        "(`vertex_uv`, what the add-on writes) repairs them and polishes the repaired part "
+        "back towards conformal (README, \"How it works\").",
         f"- Flipped triangles in the exp chart, all rows: **{exp_flips}**"
         + (f" ({', '.join(flip_rows)})." if flip_rows else "."),
         "- Like for like (the plane on the exp region's own faces), the exp chart is less "
