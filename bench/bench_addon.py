@@ -170,10 +170,11 @@ def bench_mesh(label, obj, face, level, repeat, wound):
     row["level_object"] = statistics.median(changes)
     bpy.ops.object.mode_set(mode="EDIT")
     changes = []
-    for i in range(max(3, repeat // 2)):
+    for i in range(repeat):  # the first pays once for the new Edit Mode session's BMesh wrapper
         new = level + 1 if i % 2 == 0 else level
         changes.append(ms(lambda new=new: setattr(w, "level", new)))
     row["level_edit"] = statistics.median(changes)
+    row["level_edit_first"] = changes[0]
     wound.rebuild_wound(obj, w.name)
     rebuilds = [ms(lambda: wound.rebuild_wound(obj, w.name)) for _ in range(max(3, repeat // 2))]
     row["rebuild_edit"] = statistics.median(rebuilds)
@@ -219,7 +220,8 @@ def main():
     print(
         "| mesh | faces | 8× Select More | Add Wound, first | speed-up | Add Wound, next "
         "| speed-up | Add Wound, next, select-only | speed-up | level change, Object Mode "
-        "| level change, Edit Mode | rebuild_wound, Edit Mode, nothing changed |"
+        "| level change, Edit Mode (first after entering it) "
+        "| rebuild_wound, Edit Mode, nothing changed |"
     )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
@@ -228,7 +230,8 @@ def main():
             f"| {r['mesh']} | {r['faces']:,} | {base:.1f} | {r['add_cold']:.1f} "
             f"| {base / r['add_cold']:.1f}× | {r['add_warm']:.1f} | {base / r['add_warm']:.1f}× "
             f"| {r['add_click']:.1f} | {base / r['add_click']:.1f}× "
-            f"| {r['level_object']:.1f} | {r['level_edit']:.1f} | {r['rebuild_edit']:.1f} |"
+            f"| {r['level_object']:.1f} | {r['level_edit']:.1f} ({r['level_edit_first']:.0f}) "
+            f"| {r['rebuild_edit']:.1f} |"
         )
     addon.unregister()
 

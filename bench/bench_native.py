@@ -5,7 +5,8 @@
    corners + bincount/cumsum offsets), in the same run. meshtag also validates the mesh
    (index range, repeated vertices, finite positions); numpy does not.
 2. `topo.tag(face, L)` for L = 8, 16, 32 on a ~100k-face and a ~1M-face mesh of the same kind,
-   seeds near the middle; the ratio 1M / 100k shows whether a tag costs O(region), not O(n).
+   seeds near the middle, the two meshes timed in turn seed by seed; the ratio 1M / 100k shows
+   whether a tag costs O(region), not O(n).
 
 Medians over repeats (and over seeds for tags). Prints markdown tables.
 
@@ -118,17 +119,24 @@ def main() -> None:
     results: dict[tuple[str, int], float] = {}
     regions: dict[tuple[str, int], float] = {}
     levels = [8, 16, 32]
+    # The two meshes are timed in turn, seed by seed, so that a change of load on this shared
+    # machine hits both sides of the ratio alike.
+    prepared = {}
     for name, (n, (p, t)) in meshes.items():
         topology = meshtag.Topology.from_triangles(p, t)
-        seeds = middle_seeds(p, t, n, args.seeds, seed=3)
-        for level in levels:
-            times, sizes = [], []
-            for f in seeds:
+        prepared[name] = (topology, middle_seeds(p, t, n, args.seeds, seed=3))
+    for level in levels:
+        times: dict[str, list[float]] = {name: [] for name in meshes}
+        sizes: dict[str, list[int]] = {name: [] for name in meshes}
+        for k in range(args.seeds):
+            for name, (topology, seeds) in prepared.items():
+                f = seeds[k]
                 topology.tag(f, level)  # warm the caches for this seed
-                times.append(median_time(lambda f=f, lv=level, t=topology: t.tag(f, lv), 3))
-                sizes.append(len(topology.tag(f, level).faces))
-            results[name, level] = statistics.median(times)
-            regions[name, level] = statistics.median(sizes)
+                times[name].append(median_time(lambda f=f, lv=level, t=topology: t.tag(f, lv), 3))
+                sizes[name].append(len(topology.tag(f, level).faces))
+        for name in meshes:
+            results[name, level] = statistics.median(times[name])
+            regions[name, level] = statistics.median(sizes[name])
     f100k = 2 * n_small * n_small
     f1m = 2 * n_big * n_big
     print(
