@@ -18,6 +18,9 @@ from . import landmarks, meshes
 
 LEVELS = (3, 6)
 CHARTS = ("exp", "planar", "plane_same", "logmap")
+# The exp tag's raw chart (``vertex_chart``, before B^L is mapped onto the unit square): in the
+# table, not in the figure.
+RAW = "exp_chart"
 
 
 def triangle_maps(mesh: meshes.Mesh, faces: np.ndarray, uv_of) -> tuple[np.ndarray, np.ndarray]:
@@ -76,8 +79,14 @@ def run(figs) -> dict:
                    # faces the raw exponential map folded, before the wound-UV repair
                    "exp_chart_folds": int(tags["exp"].stats["uv_flipped"]), **facts}
             maps = {}
-            for c in CHARTS:
-                if c == "logmap":
+            for c in (*CHARTS, RAW):
+                if c == RAW:
+                    t = tags["exp"]
+                    raw = np.asarray(t.vertex_chart, float)
+                    verts = np.asarray(t.vertices)
+                    uv_of = lambda tri, verts=verts, uv=raw: uv[np.searchsorted(verts, tri)]  # noqa: E731
+                    fs = faces
+                elif c == "logmap":
                     uv_of = lambda tri, L=logmap: L[tri]  # noqa: E731
                     fs = faces
                 elif c == "plane_same":
@@ -182,18 +191,24 @@ def section3(r: dict) -> list[str]:
         "negative determinant (count, and share of the region's area). *Box side* is the mean "
         "side of the outermost level box B^L in space (the scan is in millimetres). "
         "*Curvature* is the largest angle between a region face's normal "
-        "and the seed normal, and the share of surface area the plane projection loses.",
+        "and the seed normal, and the share of surface area the plane projection loses. "
+        "The last column is the exp tag's raw chart (`tag.vertex_chart`), before the wound "
+        "UV maps the box B^L onto the unit square: the box's anchors snap to vertices, so B^L "
+        "is not quite a square, and mapping its corners onto the square's corners stretches "
+        "the UV by as much as the box's sides differ (typically ±5–10 %); the raw chart also "
+        "still has the folds the wound UV repairs.",
         "",
         "| region | levels | box side (mm) | faces (exp / planar) "
         "| curvature: max normal angle, area lost "
         "| exp distortion | exp flipped | planar distortion | planar flipped "
         "| plane on exp's faces: distortion | flipped "
-        "| logmap distortion | logmap flipped |",
-        "|---|---:|---:|---|---|---|---:|---|---:|---|---:|---|---:|",
+        "| logmap distortion | logmap flipped "
+        "| exp chart before the square: distortion | flipped |",
+        "|---|---:|---:|---|---|---|---:|---|---:|---|---:|---|---:|---|---:|",
     ]
     for row in r["rows"]:
         cells = []
-        for c in CHARTS:
+        for c in (*CHARTS, RAW):
             d = row[c]
             cells.append(f"{d['distortion']:.3f} ({d['distortion_p95']:.2f})")
             cells.append(f"{d['flipped']} ({100 * d['flipped_area']:.1f}%)")
@@ -233,6 +248,17 @@ def section3(r: dict) -> list[str]:
         + (", ".join(tag_worse) if tag_worse else "no row") + ".",
         f"- The heat-method log map is less distorted than the exp chart in {log_better} of "
         f"{len(r['rows'])} rows.",
+        "- The raw exp chart, before its box is mapped onto the square, is less distorted "
+        "than the plane on the same faces in "
+        f"{sum(row[RAW]['distortion'] < row['plane_same']['distortion'] for row in r['rows'])} "
+        f"of {len(r['rows'])} rows"
+        + "".join(
+            f"; in {row['region']} L{row['level']} {row[RAW]['distortion']:.3f} against the "
+            f"plane's {row['plane_same']['distortion']:.3f}"
+            for row in r["rows"]
+            if row["exp"]["distortion"] > row["plane_same"]["distortion"]
+        )
+        + ".",
         "",
         "![wound UV layouts](eval/part3_uv.png)",
         "",

@@ -127,8 +127,12 @@ def discussion(r: dict) -> list[str]:
         flips = sum(x["exp"]["flipped"] for x in rows)
         raw = sum(x.get("exp_chart_folds", 0) for x in rows)
         folded = [f"{x['region']} L{x['level']}" for x in rows if x.get("exp_chart_folds")]
-        worse = [f"{x['region']} L{x['level']}" for x in rows
-                 if x["exp"]["distortion"] > x["plane_same"]["distortion"]]
+        worse_rows = [x for x in rows if x["exp"]["distortion"] > x["plane_same"]["distortion"]]
+        worse = [f"{x['region']} L{x['level']}" for x in worse_rows]
+        raw_wins = all(
+            x.get("exp_chart", {}).get("distortion", np.inf) < x["plane_same"]["distortion"]
+            for x in worse_rows
+        )
         out.append(
             f"- **Wound UV.** The exponential map itself folds {raw} faces over the "
             f"{len(rows)} rows" + (f" ({', '.join(folded)})" if folded else "")
@@ -138,7 +142,17 @@ def discussion(r: dict) -> list[str]:
             f"add-on's `W_UV`) is repaired round those folds and folds {flips} faces. Like for "
             f"like (the plane on the same faces) the exp UV is less distorted in "
             f"{len(rows) - len(worse)} of {len(rows)} rows"
-            + (f"; not in {', '.join(worse)}." if worse else ".")
+            + (
+                f"; not in {', '.join(worse)}"
+                + (
+                    ", where mapping the snapped, not quite square box onto the unit square "
+                    "costs more than the chart gains (the raw chart beats the plane there)."
+                    if raw_wins
+                    else "."
+                )
+                if worse
+                else "."
+            )
             + " The planar chart's own tag folds nothing only because it drops every face "
             "turned away from the seed normal."
         )
