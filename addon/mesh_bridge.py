@@ -75,13 +75,6 @@ class MeshData:
     corner_vert: np.ndarray  # int32 (C,)
     topology: object
     builds: int = 1
-    _fan_sizes: np.ndarray | None = None
-
-    def fan_sizes(self) -> np.ndarray:
-        """Faces round each vertex (int64 (N,)); computed once per ``MeshData``."""
-        if self._fan_sizes is None:
-            self._fan_sizes = np.bincount(self.corner_vert, minlength=self.num_vertices)
-        return self._fan_sizes
 
     @property
     def num_faces(self) -> int:
@@ -314,12 +307,14 @@ def edit_topology_cached(obj) -> tuple[MeshData, bool]:
     return edit_topology(obj), True
 
 
-def spot_check(obj, md: MeshData, fans, faces, points) -> bool:
-    """Whether the edit BMesh agrees with ``md`` on ``fans`` (faces round those vertices),
-    ``faces`` (their vertex lists, in order) and ``points`` (positions, exactly): what a tag
-    read (``meshtag.Tag.support``). O(len of the arguments), a Python loop over BMesh elements
-    (~4 us per face): for a wound, a few milliseconds, against ~15 ms (100k faces) to ~0.2 s
-    (1M) for converting the whole edit mesh."""
+def spot_check(obj, md: MeshData, fans, fan_sizes, faces, points) -> bool:
+    """Whether the edit BMesh agrees with ``md`` on ``fans`` (``fan_sizes`` faces round each,
+    and ``faces`` holds all of them), ``faces`` (their vertex lists, in order) and ``points``
+    (positions, exactly): what a tag read (``meshtag.Tag.support``).
+
+    O(len of the arguments), a Python loop over BMesh elements (~4 us per face): for a wound,
+    a few milliseconds, against ~15 ms (100k faces) to ~0.2 s (1M) for converting the whole
+    edit mesh."""
     bm = edit_bmesh(obj.data)
     if (len(bm.verts), len(bm.faces)) != (md.num_vertices, md.num_faces):
         return False
@@ -343,7 +338,7 @@ def spot_check(obj, md: MeshData, fans, faces, points) -> bool:
     # the BMesh too; the same number of faces round it leaves no room for another.
     fans = np.asarray(fans, dtype=np.int64)
     sizes = np.fromiter((len(bv[v].link_faces) for v in fans.tolist()), np.int64, len(fans))
-    return bool(np.array_equal(sizes, md.fan_sizes()[fans]))
+    return bool(np.array_equal(sizes, np.asarray(fan_sizes, dtype=np.int64)))
 
 
 # ---------------------------------------------------------------------------------------------

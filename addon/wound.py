@@ -264,10 +264,10 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
     s.validate(md.num_faces)
     tag = _tag(md, s)
     if not exact:
-        fans, faces, points = tag.support()
+        fans, fan_sizes, faces, points = tag.support()
         if also_faces is not None:
             faces = np.union1d(faces, also_faces)
-        if mesh_bridge.spot_check(obj, md, fans, faces, points):
+        if mesh_bridge.spot_check(obj, md, fans, fan_sizes, faces, points):
             mesh_bridge.count("spot_checked")
         else:
             mesh_bridge.count("spot_check_failed")

@@ -529,7 +529,7 @@ def test_edit_mode_spot_checks_what_the_tag_read_instead_of_rereading(suzanne, b
     seed = suzanne["seed_face"]
     object_mode()
     _tag5, _ = reference_tag(suzanne, seed, 5)
-    _fans, _faces, points = _tag5.support()
+    _fans, _sizes, _faces, points = _tag5.support()
     pos, off, cv = mesh_arrays(suzanne.data)
     far = np.setdiff1d(np.arange(len(pos)), points)
     v_far = int(far[len(far) // 2])  # a vertex the level-5 wound never looks at

@@ -275,10 +275,12 @@ def test_support_names_what_the_tag_read():
     topo = meshtag.Topology.from_triangles(pos, tris)
     f = centre_face(30)
     tag = topo.tag(f, 5)
-    fans, faces, points = tag.support()
+    fans, fan_sizes, faces, points = tag.support()
     for a in (fans, faces, points):
         assert a.dtype == np.uint32 and a.ndim == 1
         assert np.all(np.diff(a.astype(np.int64)) > 0)  # sorted, distinct
+    assert fan_sizes.dtype == np.uint32
+    np.testing.assert_array_equal(fan_sizes, np.bincount(tris.ravel())[fans])
     # the faces round the fans, and their vertices (numpy, from the triangle list)
     round_fans = np.flatnonzero(np.isin(tris, fans).any(axis=1))
     np.testing.assert_array_equal(faces, round_fans)

@@ -18,7 +18,7 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PySlice};
+use pyo3::types::{PyDict, PySlice, PyTuple};
 
 use meshtag::{ChartKind, Mode, Shape, TagOptions};
 
@@ -572,19 +572,16 @@ impl Tag {
         run_core(py, move || core.check(&topology).map_err(|e| Error::Invariant(e.to_string())))
     }
 
-    /// `(fans, faces, points)`, uint32 each, sorted: everything this tag read from the mesh --
-    /// the vertices whose faces it listed, the faces whose vertex lists it read, the vertices
-    /// whose positions it read. A mesh with the same counts that agrees on these gives the
-    /// same tag. O(support), GIL released.
-    #[allow(clippy::type_complexity)]
-    fn support<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> Result<(Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>, Bound<'py, PyArray1<u32>>), Error>
-    {
+    /// `(fans, fan_sizes, faces, points)`, uint32 each, `fans`, `faces` and `points` sorted:
+    /// everything this tag read from the mesh -- the vertices whose faces it listed (and how
+    /// many faces each has), the faces whose vertex lists it read, the vertices whose positions
+    /// it read. A mesh with the same counts that agrees on these gives the same tag.
+    /// O(support), GIL released.
+    fn support<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyTuple>, Error> {
         let (core, topology) = (Arc::clone(&self.core), Arc::clone(&self.topology));
         let s = run_core(py, move || Ok(core.support(&topology)))?;
-        Ok((s.fans.into_pyarray(py), s.faces.into_pyarray(py), s.points.into_pyarray(py)))
+        let arrays = [s.fans, s.fan_sizes, s.faces, s.points].map(|a| a.into_pyarray(py));
+        Ok(PyTuple::new(py, arrays)?)
     }
 
     /// The faces of level `l` (a view into `faces`).

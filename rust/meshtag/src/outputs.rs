@@ -59,6 +59,9 @@ pub struct Tagging {
 pub struct Support {
     /// Vertices whose list of faces was read: the patch's vertices.
     pub fans: Vec<u32>,
+    /// Per entry of `fans`: how many faces it has (a mesh whose `faces` agree and that has as
+    /// many faces round each fan vertex has the same fans).
+    pub fan_sizes: Vec<u32>,
     /// Faces whose vertex list was read: the faces round `fans`.
     pub faces: Vec<u32>,
     /// Vertices whose position was read: the vertices of `faces`.
@@ -120,7 +123,8 @@ impl Tagging {
         let mut points: Vec<u32> = faces.iter().flat_map(|&f| topo.face(f).iter().copied()).collect();
         points.sort_unstable();
         points.dedup();
-        Support { fans, faces, points }
+        let fan_sizes = fans.iter().map(|&v| topo.vertex_faces(v).len() as u32).collect();
+        Support { fans, fan_sizes, faces, points }
     }
 
     /// `(face, level)` pairs of every tagged face.

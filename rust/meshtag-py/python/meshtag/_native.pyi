@@ -10,6 +10,7 @@ __version__: str
 Mode = Literal["robust", "faithful"]
 Chart = Literal["exp", "planar"]
 Shape = Literal["square", "seed"]
+Array32 = npt.NDArray[np.uint32]
 
 class MeshError(ValueError):
     """A mesh or a tag request was rejected; the message names the problem."""
@@ -125,15 +126,14 @@ class Tag:
 
         Raises RuntimeError naming the broken promise (a bug in meshtag, not in the input).
         """
-    def support(
-        self,
-    ) -> tuple[npt.NDArray[np.uint32], npt.NDArray[np.uint32], npt.NDArray[np.uint32]]:
-        """``(fans, faces, points)``, sorted: what the tag read from the mesh.
+    def support(self) -> tuple[Array32, Array32, Array32, Array32]:
+        """``(fans, fan_sizes, faces, points)``: what the tag read from the mesh.
 
-        The vertices whose faces it listed, the faces whose vertex lists it read, and the
-        vertices whose positions it read. On a mesh with the same vertex and face counts that
-        agrees on these, the same call gives the same tag (the add-on checks an edited mesh
-        against its cached topology this way, in O(region) instead of re-reading it).
+        The vertices whose faces it listed (sorted) and how many faces each has, the faces
+        whose vertex lists it read (sorted), and the vertices whose positions it read
+        (sorted). On a mesh with the same vertex and face counts that agrees on these, the
+        same call gives the same tag (the add-on checks an edited mesh against its cached
+        topology this way, in O(region) instead of re-reading it).
         """
     def level(self, l: int) -> npt.NDArray[np.uint32]:  # noqa: E741
         """The faces of level ``l`` (a view into ``faces``); IndexError past levels_reached."""
