@@ -105,11 +105,8 @@ impl<'t> Patch<'t> {
         }
         // The frontier: distinct level-0 vertices with a face outside, in first-seen order.
         let stamp = p.next_stamp();
-        p.seen.resize(p.verts.len(), 0);
         let mut frontier = std::mem::take(&mut p.frontier);
-        for c in 0..p.corners.len() {
-            p.offer(topo, p.corners[c], stamp, &mut frontier);
-        }
+        p.offer_corners(topo, 0, stamp, &mut frontier);
         p.frontier = frontier;
         p
     }
@@ -222,10 +219,7 @@ impl<'t> Patch<'t> {
         if self.faces.len() == first && !any_kept {
             self.exhausted = true;
         }
-        self.seen.resize(self.verts.len(), 0);
-        for c in self.corner_offsets[first] as usize..self.corners.len() {
-            self.offer(topo, self.corners[c], stamp, &mut next);
-        }
+        self.offer_corners(topo, first, stamp, &mut next);
         self.frontier = next;
         self.spare = frontier;
         self.spare.clear();
@@ -236,6 +230,14 @@ impl<'t> Patch<'t> {
     fn next_stamp(&mut self) -> u32 {
         self.stamp += 1;
         self.stamp
+    }
+
+    /// [`Patch::offer`]s the corners of local faces `first..`, face after face.
+    fn offer_corners(&mut self, topo: &Topology, first: usize, stamp: u32, out: &mut Vec<u32>) {
+        self.seen.resize(self.verts.len(), 0);
+        for c in self.corner_offsets[first] as usize..self.corners.len() {
+            self.offer(topo, self.corners[c], stamp, out);
+        }
     }
 
     /// Appends local vertex `lv` to `out` the first time it is offered under `stamp`, if it has

@@ -163,9 +163,15 @@ fn signed_area(uv: &[DVec2], poly: &[u32]) -> f64 {
 /// triangulated disk (polygons are fan-triangulated). `faces` are the region's faces as local
 /// vertex lists; `uv` is changed in place. O(region · iterations).
 pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
+    let flipped = faces.iter().filter(|p| signed_area(uv, p) <= 0.0).count() as u32;
+    if flipped == 0 {
+        return UvRepair::default();
+    }
+    let edges = edge_counts(faces);
+    let rim = rim_of(&edges, uv.len());
     let before = uv.to_vec();
-    let report = unfold_uv(faces, positions, uv);
-    if report.flipped > 0 && faces.iter().all(|p| signed_area(uv, p) > 0.0) {
+    let report = unfold_uv(faces, positions, uv, &edges, &rim, flipped);
+    if faces.iter().all(|p| signed_area(uv, p) > 0.0) {
         // The repair bends the map where it folded (uniform weights, or a fixed boundary):
         // polish it back towards conformal where it moved vertices and a few rings round,
         // the rim held so that the UV still fills the box.
@@ -179,7 +185,6 @@ pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DV
             }
             near = wider;
         }
-        let rim = rim_mask(faces, uv.len());
         let movable: Vec<bool> = (0..uv.len()).map(|v| near[v] && !rim[v]).collect();
         conformal_polish(faces, positions, uv, &movable, POLISH_SWEEPS);
     }
@@ -193,32 +198,24 @@ pub(crate) fn flip_free_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DV
 const POLISH_SWEEPS: usize = 10;
 const POLISH_RINGS: usize = 4;
 
-/// [`flip_free_uv`] without the polish.
-fn unfold_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRepair {
+/// [`flip_free_uv`] without the polish, for a `uv` that folds `flipped` faces; `edges` and
+/// `boundary` are the region's [`edge_counts`] and [`rim_of`] them.
+fn unfold_uv(
+    faces: &[Vec<u32>],
+    positions: &[DVec3],
+    uv: &mut [DVec2],
+    edges: &FxHashMap<(u32, u32), u32>,
+    boundary: &[bool],
+    flipped: u32,
+) -> UvRepair {
     let n = uv.len();
     let flipped_faces = |uv: &[DVec2]| faces.iter().filter(|p| signed_area(uv, p) <= 0.0).count();
-    let flipped = flipped_faces(uv) as u32;
     let mut report = UvRepair { flipped, ..Default::default() };
-    if flipped == 0 {
-        return report;
-    }
-    // Neighbours by polygon edges, and boundary edges (one region face).
-    let mut edges: FxHashMap<(u32, u32), u32> = FxHashMap::default();
-    for p in faces {
-        for j in 0..p.len() {
-            let (a, b) = (p[j], p[(j + 1) % p.len()]);
-            *edges.entry((a.min(b), a.max(b))).or_default() += 1;
-        }
-    }
+    // Neighbours by polygon edges.
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
-    let mut boundary = vec![false; n];
-    for (&(a, b), &count) in &edges {
+    for &(a, b) in edges.keys() {
         neighbours[a as usize].push(b);
         neighbours[b as usize].push(a);
-        if count == 1 {
-            boundary[a as usize] = true;
-            boundary[b as usize] = true;
-        }
     }
     for list in &mut neighbours {
         list.sort_unstable(); // deterministic sweeps
@@ -253,9 +250,8 @@ fn unfold_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRep
             // may be closer to conformal: keep the better one. A few moved vertices (a sliver)
             // are not worth a global solve.
             let worth_it = free.len() * 10 > n;
-            if let Some(mapped) = worth_it
-                .then(|| mean_value_embedding(faces, positions, &boundary, &edges, &original))
-                .flatten()
+            if let Some(mapped) =
+                worth_it.then(|| mean_value_embedding(faces, positions, boundary, edges, &original)).flatten()
             {
                 if conformal_distortion(faces, positions, &mapped)
                     < conformal_distortion(faces, positions, uv)
@@ -278,14 +274,14 @@ fn unfold_uv(faces: &[Vec<u32>], positions: &[DVec3], uv: &mut [DVec2]) -> UvRep
     // that is not consistently oriented: then the local relaxation is the best there is.
     let relaxed: Vec<DVec2> = uv.to_vec();
     uv.copy_from_slice(&original);
-    if let Some(mapped) = mean_value_embedding(faces, positions, &boundary, &edges, &original) {
+    if let Some(mapped) = mean_value_embedding(faces, positions, boundary, edges, &original) {
         uv.copy_from_slice(&mapped);
         report.global = true;
         report.moved = n as u32;
         return report;
     }
     uv.copy_from_slice(&original);
-    if tutte_on_circle(faces, positions, &neighbours, &boundary, &edges, uv) {
+    if tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv) {
         report.global = true;
         report.circle = true;
         report.moved = n as u32;
@@ -444,8 +440,8 @@ fn conformal_distortion(faces: &[Vec<u32>], positions: &[DVec3], uv: &[DVec2]) -
     if area > 0.0 { sum / area } else { 1.0 }
 }
 
-/// Vertices on the boundary of the region (on an edge with one region face).
-fn rim_mask(faces: &[Vec<u32>], n: usize) -> Vec<bool> {
+/// How many of the region's polygons use each undirected edge `(min, max)`.
+fn edge_counts(faces: &[Vec<u32>]) -> FxHashMap<(u32, u32), u32> {
     let mut edges: FxHashMap<(u32, u32), u32> = FxHashMap::default();
     for p in faces {
         for j in 0..p.len() {
@@ -453,8 +449,13 @@ fn rim_mask(faces: &[Vec<u32>], n: usize) -> Vec<bool> {
             *edges.entry((a.min(b), a.max(b))).or_default() += 1;
         }
     }
+    edges
+}
+
+/// The `n` vertices' membership of the region's rim: the ends of edges one polygon uses.
+fn rim_of(edges: &FxHashMap<(u32, u32), u32>, n: usize) -> Vec<bool> {
     let mut rim = vec![false; n];
-    for (&(a, b), &count) in &edges {
+    for (&(a, b), &count) in edges {
         if count == 1 {
             rim[a as usize] = true;
             rim[b as usize] = true;
@@ -512,10 +513,10 @@ fn conformal_polish(
             }
         }
     }
-    // Energy of one triangle, or None if folded (at the float32 precision of the output).
+    // Energy of one triangle, or None if folded: `signed_area`, the test the repair and the
+    // invariant checker apply (at the float32 precision of the output).
     let energy = |uv: &[DVec2], tri: &Tri| -> Option<f64> {
-        let at = |j: usize| uv[tri.c[j] as usize].as_vec2().as_dvec2();
-        if (at(1) - at(0)).perp_dot(at(2) - at(0)) <= 0.0 {
+        if signed_area(uv, &tri.c) <= 0.0 {
             return None;
         }
         if tri.area == 0.0 {
@@ -696,7 +697,7 @@ mod tests {
     fn polish_lowers_the_distortion_and_folds_nothing() {
         let (faces, positions, mut uv) = squeezed_grid();
         let before = conformal_distortion(&faces, &positions, &uv);
-        let rim = rim_mask(&faces, uv.len());
+        let rim = rim_of(&edge_counts(&faces), uv.len());
         let movable: Vec<bool> = rim.iter().map(|&r| !r).collect();
         let fixed: Vec<DVec2> = (0..uv.len()).filter(|&v| rim[v]).map(|v| uv[v]).collect();
         conformal_polish(&faces, &positions, &mut uv, &movable, POLISH_SWEEPS);
