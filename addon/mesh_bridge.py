@@ -257,8 +257,9 @@ def trust(obj, md: MeshData) -> None:
         _TRUSTED[key] = md
 
 
-def edit_topology(obj) -> MeshData:
-    """``topology`` of an object in Edit Mode, read from the edit BMesh as it is now."""
+def _trusted(obj):
+    """``(md, depsgraph)``: the trusted ``MeshData`` of ``obj``'s edit mesh (``None`` if the
+    trust is gone: then it is dropped), after flushing pending updates to the handler."""
     me = obj.data
     key = me.session_uid
     _install()
@@ -270,8 +271,15 @@ def edit_topology(obj) -> MeshData:
         and _edit_counts(me) == (md.num_vertices, md.num_faces)
     ):
         _STATS["trusted"] += 1
-        return md
+        return md, depsgraph
     _TRUSTED.pop(key, None)
+    return None, depsgraph
+
+
+def _read_edit(obj, depsgraph) -> MeshData:
+    """``topology`` of the edit BMesh, read whole; trusted from then on."""
+    me = obj.data
+    key = me.session_uid
     md = None
     if _edit_cage_is_plain(obj):
         ev = obj.evaluated_get(depsgraph)
@@ -289,6 +297,12 @@ def edit_topology(obj) -> MeshData:
     return md
 
 
+def edit_topology(obj) -> MeshData:
+    """``topology`` of an object in Edit Mode, read from the edit BMesh as it is now."""
+    md, depsgraph = _trusted(obj)
+    return md if md is not None else _read_edit(obj, depsgraph)
+
+
 def edit_topology_cached(obj) -> tuple[MeshData, bool]:
     """``(md, exact)`` for an object in Edit Mode, reading the whole edit mesh only if needed.
 
@@ -296,15 +310,13 @@ def edit_topology_cached(obj) -> tuple[MeshData, bool]:
     ``md`` is the cached topology, with the BMesh's vertex and face counts but possibly out of
     date: the caller tags with it and then ``spot_check``s what the tag read ("Spot checks"
     in the module docstring), falling back to ``edit_topology`` if that fails."""
-    key = obj.data.session_uid
-    _install()
-    bpy.context.evaluated_depsgraph_get()  # pending updates reach the handler
-    md = _TRUSTED.get(key)
-    if md is None or _CACHE.get(key) is not md:
-        md = _CACHE.get(key)
-        if md is not None and _edit_counts(obj.data) == (md.num_vertices, md.num_faces):
-            return md, False
-    return edit_topology(obj), True
+    md, depsgraph = _trusted(obj)
+    if md is not None:
+        return md, True
+    md = _CACHE.get(obj.data.session_uid)
+    if md is not None and _edit_counts(obj.data) == (md.num_vertices, md.num_faces):
+        return md, False
+    return _read_edit(obj, depsgraph), True
 
 
 def spot_check(obj, md: MeshData, fans, fan_sizes, faces, points) -> bool:
