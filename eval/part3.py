@@ -80,13 +80,7 @@ def run(figs) -> dict:
                    "exp_chart_folds": int(tags["exp"].stats["uv_flipped"]), **facts}
             maps = {}
             for c in (*CHARTS, RAW):
-                if c == RAW:
-                    t = tags["exp"]
-                    raw = np.asarray(t.vertex_chart, float)
-                    verts = np.asarray(t.vertices)
-                    uv_of = lambda tri, verts=verts, uv=raw: uv[np.searchsorted(verts, tri)]  # noqa: E731
-                    fs = faces
-                elif c == "logmap":
+                if c == "logmap":
                     uv_of = lambda tri, L=logmap: L[tri]  # noqa: E731
                     fs = faces
                 elif c == "plane_same":
@@ -102,8 +96,8 @@ def run(figs) -> dict:
                     uv_of = lambda tri, P=plane: P[tri]  # noqa: E731
                     fs = faces
                 else:
-                    t = tags[c]
-                    uv = np.asarray(t.vertex_uv, float)
+                    t = tags["exp" if c == RAW else c]
+                    uv = np.asarray(t.vertex_chart if c == RAW else t.vertex_uv, float)
                     verts = np.asarray(t.vertices)
                     uv_of = lambda tri, verts=verts, uv=uv: uv[np.searchsorted(verts, tri)]  # noqa: E731
                     fs = t.faces
