@@ -234,19 +234,17 @@ def _tag(md, s: Settings):
         raise WoundError(f"the tagging core failed: {exc}") from exc
 
 
-def mesh_data(obj, cached: bool = False):
-    """The (cached) topology of ``obj``'s mesh as it is now, in Object or Edit Mode.
-
-    ``cached``: returns ``(md, exact)``; in Edit Mode ``md`` may then be a cached topology
-    still to be spot-checked (``exact`` False, see ``plan``)."""
+def mesh_data(obj, cached: bool) -> tuple[mesh_bridge.MeshData, bool]:
+    """``(md, exact)``: the (cached) topology of ``obj``'s mesh as it is now, in Object or
+    Edit Mode. With ``cached``, in Edit Mode ``md`` may be a cached topology still to be
+    spot-checked (``exact`` False, see ``plan``); otherwise ``exact`` is True."""
     me = obj.data
     try:
-        if obj.mode == "EDIT":
-            if cached:
-                return mesh_bridge.edit_topology_cached(obj)
-            return mesh_bridge.edit_topology(obj)
-        md = mesh_bridge.topology(me)
-        return (md, True) if cached else md
+        if obj.mode != "EDIT":
+            return mesh_bridge.topology(me), True
+        if cached:
+            return mesh_bridge.edit_topology_cached(obj)
+        return mesh_bridge.edit_topology(obj), True
     except ImportError as exc:
         raise WoundError(f"the meshtag package is not installed: {exc}") from exc
     except ValueError as exc:
@@ -271,7 +269,7 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
             mesh_bridge.count("spot_checked")
         else:
             mesh_bridge.count("spot_check_failed")
-            md, exact = mesh_data(obj), True
+            md, exact = mesh_data(obj, cached=False)
             s.validate(md.num_faces)
             tag = _tag(md, s)
     L = int(tag.levels_reached)
