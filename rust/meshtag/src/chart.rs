@@ -155,7 +155,7 @@ impl Chart {
             // Enumerated once: the settled ones are the upwind sources, the others are offered
             // a path through `w` once it is settled.
             neighbors.clear();
-            patch.for_each_neighbor(topo, vertex, |x| neighbors.push(x));
+            patch.for_each_neighbor(vertex, |x| neighbors.push(x));
             self.settle(topo, patch, w, parent as usize, dist, &neighbors);
             for &x in &neighbors {
                 if !self.settled[x as usize] {

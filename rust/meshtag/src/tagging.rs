@@ -4,7 +4,7 @@
 use glam::{DVec2, DVec3};
 
 use crate::chart::Chart;
-use crate::leveling::{MANY_MATES, NO_MATE, Patch, Quad, Ring, candidates, snap_anchors};
+use crate::leveling::{MANY_MATES, OPEN, Patch, Quad, Ring, candidates, snap_anchors};
 use crate::outputs::flip_free_uv;
 use crate::seed::{SeedQuad, seed_quad};
 use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tagging, Topology};
@@ -356,11 +356,6 @@ impl<'a> Tagger<'a> {
             let filled = self.safety_net(i, &admitted);
             admitted.extend(filled);
         }
-        for c in &admitted {
-            if self.has_border_edge(c.local as usize) {
-                self.hit_boundary = true;
-            }
-        }
         let level = &self.level;
         self.untagged.retain(|&lf| level[lf as usize] < 0);
         self.sort_level(&ring.inner, admitted)
@@ -423,11 +418,11 @@ impl<'a> Tagger<'a> {
         let mates = self.patch.edge_mates(lf);
         for j in 0..k {
             let n = match mates[j] {
-                NO_MATE => 0,
+                OPEN => 0,
                 MANY_MATES => {
                     topo.edge_faces(vs[j], vs[(j + 1) % k]).filter(|&g| g != f && self.in_region(g)).count()
                 }
-                g => usize::from(self.in_region(g)),
+                g => usize::from(self.level[g as usize] >= 0),
             };
             if n > 1 {
                 return Admission::No; // would make a non-manifold edge inside the region
@@ -445,10 +440,12 @@ impl<'a> Tagger<'a> {
         if runs != 1 {
             return Admission::No;
         }
-        // Vertices on the run: endpoints of shared edges.
+        // Vertices on the run: endpoints of shared edges. The region is in the patch, so the
+        // patch's fans say whether another vertex touches it.
+        let corners = self.patch.face_corners(lf);
         for j in 0..k {
             let on_run = shared[j] || shared[(j + k - 1) % k];
-            if !on_run && topo.vertex_faces(vs[j]).iter().any(|&g| self.in_region(g)) {
+            if !on_run && self.patch.vertex_faces(corners[j]).iter().any(|&g| self.level[g as usize] >= 0) {
                 return Admission::No;
             }
         }
@@ -456,7 +453,13 @@ impl<'a> Tagger<'a> {
     }
 
     fn has_border_edge(&self, lf: usize) -> bool {
-        self.patch.edge_mates(lf).contains(&NO_MATE)
+        let mates = self.patch.edge_mates(lf);
+        for (j, &m) in mates.iter().enumerate() {
+            if m == OPEN && self.patch.is_border_edge(self.topo, lf, j) {
+                return true;
+            }
+        }
+        false
     }
 
     /// Safety net (MT step 1 d): untagged patch components (by edges) that reach neither the
@@ -494,10 +497,9 @@ impl<'a> Tagger<'a> {
                         break;
                     }
                     for k in 0..corners {
+                        // An edge whose mate is outside the patch has outer vertices: the
+                        // test above has already stopped at this face.
                         let m = self.patch.edge_mates(lf)[k];
-                        if m != NO_MATE && m != MANY_MATES && self.patch.local_face(m).is_none() {
-                            outside = true;
-                        }
                         if let Some(lg) = self.untagged_patch_face(m) {
                             if self.visit[lg] != stamp {
                                 self.visit[lg] = stamp;
@@ -533,11 +535,9 @@ impl<'a> Tagger<'a> {
         filled
     }
 
+    /// Local face `g` (an edge mate) if it is one and untagged.
     fn untagged_patch_face(&self, g: u32) -> Option<usize> {
-        if g == NO_MATE || g == MANY_MATES {
-            return None;
-        }
-        self.patch.local_face(g).map(|l| l as usize).filter(|&l| self.level[l] < 0)
+        (g != OPEN && g != MANY_MATES && self.level[g as usize] < 0).then_some(g as usize)
     }
 
     fn outer_vertex(&mut self, lv: u32) -> bool {
@@ -547,7 +547,7 @@ impl<'a> Tagger<'a> {
         if let Some(b) = self.outer_vertex[lv as usize] {
             return b;
         }
-        let b = self.patch.is_outer_vertex(self.topo, self.patch.verts[lv as usize]);
+        let b = self.patch.is_outer_vertex(lv);
         self.outer_vertex[lv as usize] = Some(b);
         b
     }
@@ -558,10 +558,16 @@ impl<'a> Tagger<'a> {
     fn sort_level(&self, inner: &Quad, admitted: Vec<Candidate>) -> Vec<u32> {
         // Keyed by (sub-box, projection, local id) in one integer: `local` is unique, so the
         // order is total and an unstable sort gives the one result.
+        // A face in each of the eight octants leaves no gap wider than a quarter turn (the usual
+        // case, decided here without an arc tangent); the octants do not depend on the order.
+        let mut octants = 0u8;
         let mut keyed: Vec<u128> = admitted
             .iter()
             .map(|c| {
                 let x = self.centroid(c.local as usize);
+                let o =
+                    (u8::from(x.y < 0.0) << 2) | (u8::from(x.x < 0.0) << 1) | u8::from(x.x.abs() < x.y.abs());
+                octants |= 1 << o;
                 let d = c.sub_box.unwrap_or_else(|| sector(inner, x));
                 (d as u128) << 96
                     | u128::from(ordered_bits(x.dot(inner.direction(d)))) << 32
@@ -570,19 +576,12 @@ impl<'a> Tagger<'a> {
             .collect();
         keyed.sort_unstable();
         let mut order: Vec<u32> = keyed.into_iter().map(|k| k as u32).collect();
-        // A level that does not go all the way round (a border, or faces that earlier levels'
-        // pass 2 already took) starts after its gap, so that it still walks counter-clockwise.
-        // A face in each of the eight octants leaves no gap wider than a quarter turn: the usual
-        // case, decided without an arc tangent.
-        let centroids: Vec<DVec2> = order.iter().map(|&lf| self.centroid(lf as usize)).collect();
-        let mut octants = 0u8;
-        for c in &centroids {
-            let o = (u8::from(c.y < 0.0) << 2) | (u8::from(c.x < 0.0) << 1) | u8::from(c.x.abs() < c.y.abs());
-            octants |= 1 << o;
-        }
         if octants == u8::MAX {
             return order;
         }
+        // A level that does not go all the way round (a border, or faces that earlier levels'
+        // pass 2 already took) starts after its gap, so that it still walks counter-clockwise.
+        let centroids: Vec<DVec2> = order.iter().map(|&lf| self.centroid(lf as usize)).collect();
         let angles: Vec<f64> = centroids.iter().map(|c| c.y.atan2(c.x)).collect();
         if let Some(end) = widest_gap_end(&angles, MIN_GAP) {
             let rel: Vec<f64> = angles.iter().map(|a| (a - end).rem_euclid(std::f64::consts::TAU)).collect();
@@ -596,6 +595,12 @@ impl<'a> Tagger<'a> {
 
     fn finish(self, requested: u32) -> Tagging {
         let levels_reached = (self.levels.len() - 1) as u32;
+        // A face of level 1 or more on a mesh border stopped growth there. Asked now rather
+        // than as each level is admitted: the patch has grown past most of the region by now,
+        // so most edges have their mate in it and need no look at the mesh.
+        let hit_boundary = self.hit_boundary
+            || levels_reached < requested
+            || self.levels[1..].iter().flatten().any(|&lf| self.has_border_edge(lf as usize));
         let mut faces = Vec::new();
         let mut level_offsets = vec![0u32];
         for level in &self.levels {
@@ -611,38 +616,50 @@ impl<'a> Tagger<'a> {
                 }
             }
         }
-        let mut vert_level: Vec<(u32, u32, u32)> = (0..lowest.len())
+        // (global vertex, local vertex) packed: sorting the integers sorts by global id.
+        let mut vert_local: Vec<u64> = (0..lowest.len())
             .filter(|&lv| lowest[lv] != u32::MAX)
-            .map(|lv| (self.patch.verts[lv], lv as u32, lowest[lv]))
+            .map(|lv| u64::from(self.patch.verts[lv]) << 32 | lv as u64)
             .collect();
-        vert_level.sort_unstable_by_key(|e| e.0);
+        vert_local.sort_unstable();
+        let global = |e: u64| (e >> 32) as u32;
+        let local = |e: u64| (e as u32) as usize;
         let last = self.boxes.last().expect("B^0 exists");
-        let mut uv: Vec<DVec2> = vert_level
+        let mut uv: Vec<DVec2> = vert_local
             .iter()
-            .map(|e| {
-                let (s, t) = inverse_bilinear(last, self.chart.uv[e.1 as usize]);
+            .map(|&e| {
+                let (s, t) = inverse_bilinear(last, self.chart.uv[local(e)]);
                 DVec2::new(s, t)
             })
             .collect();
         let mut stats = self.stats;
         if self.opts.mode == Mode::Robust && !stats.swallowed_component {
-            // Region faces as indices into `vert_level`.
+            // Region faces as indices into `vert_local`.
             let mut slot = vec![u32::MAX; self.patch.verts.len()];
-            for (k, e) in vert_level.iter().enumerate() {
-                slot[e.1 as usize] = k as u32;
+            for (k, &e) in vert_local.iter().enumerate() {
+                slot[local(e)] = k as u32;
             }
             let poly = |lf: u32| -> Vec<u32> {
                 self.patch.face_corners(lf as usize).iter().map(|&lv| slot[lv as usize]).collect()
             };
-            // Most tags fold nothing: look before building the repair's inputs.
-            let folded = |lf: u32| {
-                let cs = self.patch.face_corners(lf as usize);
-                let at = |j: usize| uv[slot[cs[j % cs.len()] as usize] as usize].as_vec2().as_dvec2();
-                (0..cs.len()).map(|j| at(j).perp_dot(at(j + 1))).sum::<f64>() <= 0.0
+            // Most tags fold nothing: look before building the repair's inputs. The test is
+            // `outputs::signed_area <= 0` (shoelace at float32, same order of terms).
+            let rounded: Vec<DVec2> = uv.iter().map(|p| p.as_vec2().as_dvec2()).collect();
+            let folded = |lf: &u32| {
+                let cs = self.patch.face_corners(*lf as usize);
+                let at = |lv: u32| rounded[slot[lv as usize] as usize];
+                let (first, mut prev, mut sum) = (at(cs[0]), at(cs[0]), 0.0);
+                for &lv in &cs[1..] {
+                    let p = at(lv);
+                    sum += prev.perp_dot(p);
+                    prev = p;
+                }
+                sum + prev.perp_dot(first) <= 0.0
             };
-            if self.levels.iter().flatten().any(|&lf| folded(lf)) {
+            if self.levels.iter().flatten().any(folded) {
                 let polys: Vec<Vec<u32>> = self.levels.iter().flatten().map(|&lf| poly(lf)).collect();
-                let positions: Vec<DVec3> = vert_level.iter().map(|e| self.topo.position(e.0)).collect();
+                let positions: Vec<DVec3> =
+                    vert_local.iter().map(|&e| self.topo.position(global(e))).collect();
                 stats.uv = flip_free_uv(&polys, &positions, &mut uv);
             }
         }
@@ -656,11 +673,11 @@ impl<'a> Tagger<'a> {
             faces,
             level_offsets,
             levels_reached,
-            hit_boundary: self.hit_boundary || levels_reached < requested,
+            hit_boundary,
             anchors: self.anchors,
-            vertices: vert_level.iter().map(|e| e.0).collect(),
-            vertex_levels: vert_level.iter().map(|e| e.2).collect(),
-            vertex_chart: vert_level.iter().map(|e| self.chart.uv[e.1 as usize]).collect(),
+            vertices: vert_local.iter().map(|&e| global(e)).collect(),
+            vertex_levels: vert_local.iter().map(|&e| lowest[local(e)]).collect(),
+            vertex_chart: vert_local.iter().map(|&e| self.chart.uv[local(e)]).collect(),
             vertex_uv: uv.iter().map(|p| [p.x as f32, p.y as f32]).collect(),
             seed_center: self.seed.center,
             seed_normal: self.seed.normal,

@@ -90,6 +90,12 @@ impl Topology {
         &self.face_vertices[self.face_offsets[f] as usize..self.face_offsets[f + 1] as usize]
     }
 
+    /// Whether every face is a triangle.
+    #[inline]
+    pub(crate) fn all_triangles(&self) -> bool {
+        self.all_triangles
+    }
+
     /// The faces around vertex `v`, in increasing index order. O(1).
     #[inline]
     pub fn vertex_faces(&self, v: u32) -> &[u32] {
@@ -177,6 +183,16 @@ impl Topology {
     /// Area-weighted unit normal at vertex `v` (zero if every face around it is degenerate).
     /// O(degree · face size).
     pub fn vertex_normal(&self, v: u32) -> DVec3 {
+        if self.all_triangles {
+            // `face_area_normal` of each triangle, summed in the same order.
+            let mut n = DVec3::ZERO;
+            for &f in self.vertex_faces(v) {
+                let vs = &self.face_vertices[3 * f as usize..3 * f as usize + 3];
+                let a = self.positions[vs[0] as usize];
+                n += (self.positions[vs[1] as usize] - a).cross(self.positions[vs[2] as usize] - a);
+            }
+            return n.normalize_or_zero();
+        }
         self.vertex_faces(v).iter().map(|&f| self.face_area_normal(f)).sum::<DVec3>().normalize_or_zero()
     }
 }
@@ -206,6 +222,8 @@ pub(crate) struct PatchBuffers {
     pub mates: Vec<u32>,
     pub verts: Vec<u32>,
     pub vertex_ring: Vec<u32>,
+    pub fans: Vec<crate::leveling::Fan>,
+    pub fan: Vec<u32>,
     pub frontier: Vec<u32>,
     pub spare: Vec<u32>,
     pub seen: Vec<u32>,
