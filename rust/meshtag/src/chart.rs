@@ -137,7 +137,7 @@ impl Chart {
             let corners = patch.face_corners(lf);
             let k = corners.len();
             for j in 0..k {
-                let (a, b) = (corners[j], corners[(j + 1) % k]);
+                let (a, b) = (corners[j], corners[crate::topology::next(j, k)]);
                 for (s, t) in [(a, b), (b, a)] {
                     if self.settled[s as usize] && !self.settled[t as usize] {
                         self.push(topo, patch, s, t);

@@ -6,7 +6,7 @@ use robust::{Coord, orient2d};
 
 use crate::Topology;
 use crate::chart::Chart;
-use crate::topology::{ABSENT, PatchBuffers, Scratch};
+use crate::topology::{ABSENT, PatchBuffers, Scratch, next, prev};
 
 /// No patch face across this edge (yet): a mesh border, or a face the patch has not reached.
 pub(crate) const OPEN: u32 = u32::MAX;
@@ -175,7 +175,7 @@ impl<'t> Patch<'t> {
         } else {
             let k = self.corners.len() - first;
             for j in 0..k {
-                let (a, b) = (self.corners[first + j], self.corners[first + (j + 1) % k]);
+                let (a, b) = (self.corners[first + j], self.corners[first + next(j, k)]);
                 self.link(local, j, a, b);
             }
         }
@@ -269,10 +269,10 @@ impl<'t> Patch<'t> {
         let cs = self.face_corners(g as usize);
         let k = cs.len();
         let p = cs.iter().position(|&c| c == a)?;
-        if cs[(p + 1) % k] == b {
+        if cs[next(p, k)] == b {
             Some(p)
-        } else if cs[(p + k - 1) % k] == b {
-            Some((p + k - 1) % k)
+        } else if cs[prev(p, k)] == b {
+            Some(prev(p, k))
         } else {
             None
         }
@@ -331,7 +331,7 @@ impl<'t> Patch<'t> {
     pub fn is_border_edge(&self, topo: &Topology, lf: usize, j: usize) -> bool {
         debug_assert_eq!(self.edge_mates(lf)[j], OPEN);
         let cs = self.face_corners(lf);
-        let (a, b) = (cs[j], cs[(j + 1) % cs.len()]);
+        let (a, b) = (cs[j], cs[next(j, cs.len())]);
         !self.has_outside_face(a)
             || !self.has_outside_face(b)
             || topo.is_border_edge(self.verts[a as usize], self.verts[b as usize])
@@ -348,7 +348,7 @@ impl<'t> Patch<'t> {
                 let k = cs.len();
                 let j = cs.iter().position(|&c| c == lv).expect("a face around lv holds lv");
                 let mates = self.edge_mates(g as usize);
-                mates[j] == OPEN || mates[(j + k - 1) % k] == OPEN
+                mates[j] == OPEN || mates[prev(j, k)] == OPEN
             })
     }
 
@@ -424,8 +424,8 @@ impl<'t> Patch<'t> {
             let cs = self.face_corners(g as usize);
             let k = cs.len();
             let j = cs.iter().position(|&c| c == lv).expect("a face around lv holds lv");
-            f(cs[(j + 1) % k]);
-            f(cs[(j + k - 1) % k]);
+            f(cs[next(j, k)]);
+            f(cs[prev(j, k)]);
         }
     }
 }

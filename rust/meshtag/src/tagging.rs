@@ -7,6 +7,7 @@ use crate::chart::Chart;
 use crate::leveling::{MANY_MATES, OPEN, Patch, Quad, Ring, candidates, snap_anchors};
 use crate::outputs::flip_free_uv;
 use crate::seed::{SeedQuad, seed_quad};
+use crate::topology::{next, prev};
 use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tagging, Topology};
 
 /// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
@@ -420,7 +421,7 @@ impl<'a> Tagger<'a> {
             let n = match mates[j] {
                 OPEN => 0,
                 MANY_MATES => {
-                    topo.edge_faces(vs[j], vs[(j + 1) % k]).filter(|&g| g != f && self.in_region(g)).count()
+                    topo.edge_faces(vs[j], vs[next(j, k)]).filter(|&g| g != f && self.in_region(g)).count()
                 }
                 g => usize::from(self.level[g as usize] >= 0),
             };
@@ -436,7 +437,7 @@ impl<'a> Tagger<'a> {
         if count == k {
             return Admission::Closes;
         }
-        let runs = (0..k).filter(|&j| shared[j] && !shared[(j + k - 1) % k]).count();
+        let runs = (0..k).filter(|&j| shared[j] && !shared[prev(j, k)]).count();
         if runs != 1 {
             return Admission::No;
         }
@@ -444,7 +445,7 @@ impl<'a> Tagger<'a> {
         // patch's fans say whether another vertex touches it.
         let corners = self.patch.face_corners(lf);
         for j in 0..k {
-            let on_run = shared[j] || shared[(j + k - 1) % k];
+            let on_run = shared[j] || shared[prev(j, k)];
             if !on_run && self.patch.vertex_faces(corners[j]).iter().any(|&g| self.level[g as usize] >= 0) {
                 return Admission::No;
             }

@@ -119,7 +119,7 @@ impl Topology {
         let vs = self.face(f);
         let k = vs.len();
         (0..k).any(|j| {
-            let (x, y) = (vs[j], vs[(j + 1) % k]);
+            let (x, y) = (vs[j], vs[next(j, k)]);
             (x == a && y == b) || (x == b && y == a)
         })
     }
@@ -195,6 +195,18 @@ impl Topology {
         }
         self.vertex_faces(v).iter().map(|&f| self.face_area_normal(f)).sum::<DVec3>().normalize_or_zero()
     }
+}
+
+/// The corner after `j` in a face of `k` corners (no division: hot loops walk faces).
+#[inline]
+pub(crate) fn next(j: usize, k: usize) -> usize {
+    if j + 1 == k { 0 } else { j + 1 }
+}
+
+/// The corner before `j` in a face of `k` corners.
+#[inline]
+pub(crate) fn prev(j: usize, k: usize) -> usize {
+    if j == 0 { k - 1 } else { j - 1 }
 }
 
 /// "No local index" in a [`Scratch`] array.
