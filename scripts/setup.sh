@@ -2,7 +2,8 @@
 # Sets up the development environment from a machine with only the Rust toolchain and
 # python3 + pip:
 #   1. .venv (at the repo root) with requirements-dev.txt installed;
-#   2. the meshtag abi3 wheel built in release mode with maturin into dist/, installed into .venv
+#   2. the meshtag abi3 wheel built in release mode (Cargo profile `dist`: release with fat LTO)
+#      with maturin into dist/, installed into .venv
 #      (force-reinstalled, so a changed core is always picked up).
 # Idempotent; quick when already set up (requirements are reinstalled only when the file
 # changes, cargo rebuilds only what changed).
@@ -38,9 +39,9 @@ fi
 
 # A target directory of its own: maturin builds pyo3 with other environment variables than a
 # plain `cargo test`, and sharing target/ would make each rebuild the other's pyo3.
-echo "setup: building the meshtag wheel (release)"
+echo "setup: building the meshtag wheel (profile dist: release with fat LTO)"
 rm -f dist/meshtag-*.whl
-"$venv/bin/maturin" build --release --quiet \
+"$venv/bin/maturin" build --profile dist --quiet \
     --manifest-path rust/meshtag-py/Cargo.toml \
     --target-dir target/wheel \
     --interpreter "$py" \
