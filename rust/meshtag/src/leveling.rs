@@ -233,20 +233,18 @@ impl<'t> Patch<'t> {
     /// already across it: all of them hold `a`, so `a`'s fan names them.
     fn link(&mut self, lf: u32, j: usize, a: u32, b: u32) {
         let Fan { start, len, .. } = self.fans[a as usize];
-        let (mut count, mut mate) = (0, (OPEN, 0));
+        let (mut count, mut mate) = (0, OPEN);
         for i in start..start + len {
             let g = self.fan[i as usize];
-            if g != lf
-                && let Some(jg) = self.edge_index(g, a, b)
-            {
+            if g != lf && self.edge_index(g, a, b).is_some() {
                 count += 1;
-                mate = (g, jg);
+                mate = g;
             }
         }
         let at = |p: &Self, g: u32, j: usize| p.corner_offsets[g as usize] as usize + j;
         match count {
             0 => {}
-            1 => self.pair(lf, j, mate.0, (a, b)),
+            1 => self.pair(lf, j, mate, (a, b)),
             _ => {
                 let x = at(self, lf, j);
                 self.mates[x] = MANY_MATES;

@@ -467,7 +467,10 @@ impl<'a> Tagger<'a> {
     /// patch's outer frontier nor a mesh border are holes; fill them. With admission rule (b)
     /// this never fires; `stats.safety_net_faces` counts it. A hole closed at level `i` touches
     /// a face admitted at level `i`, so the search starts there and stops at the first sign of
-    /// the outside: O(faces between the level and the frontier).
+    /// the outside: O(faces between the level and the frontier). Faces are neighbours across
+    /// an edge with one other patch face; across a non-manifold edge whose other faces are
+    /// still outside the patch, that holds too, and the search stops at once (the edge's ends
+    /// have faces outside: outer vertices).
     fn safety_net(&mut self, i: u32, admitted: &[Candidate]) -> Vec<Candidate> {
         let n = self.patch.faces.len();
         self.visit.resize(n, 0);
