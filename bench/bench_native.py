@@ -5,12 +5,12 @@
    corners + bincount/cumsum offsets), in the same run. meshtag also validates the mesh
    (index range, repeated vertices, finite positions); numpy does not.
 2. `topo.tag(face, L)` for L = 8, 16, 32 on a ~100k-face and a ~1M-face mesh of the same kind,
-   seeds near the middle, the two meshes timed in turn seed by seed; the ratio 1M / 100k shows
-   whether a tag costs O(region), not O(n).
+   seeds near the middle, the two meshes timed in turn seed by seed, in several passes; the
+   ratio 1M / 100k shows whether a tag costs O(region), not O(n).
 
 Medians over repeats (and over seeds for tags). Prints markdown tables.
 
-    .venv/bin/python bench/bench_native.py [--repeats 7] [--seeds 15]
+    .venv/bin/python bench/bench_native.py [--repeats 7] [--seeds 15] [--passes 5]
 """
 
 from __future__ import annotations
@@ -76,6 +76,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="repeats per build timing (>= 7)")
     parser.add_argument("--seeds", type=int, default=15, help="seeds per tag timing")
+    parser.add_argument("--passes", type=int, default=5, help="passes over the seeds per level")
     args = parser.parse_args()
     repeats = max(args.repeats, 7)
 
@@ -125,15 +126,25 @@ def main() -> None:
     for name, (n, (p, t)) in meshes.items():
         topology = meshtag.Topology.from_triangles(p, t)
         prepared[name] = (topology, middle_seeds(p, t, n, args.seeds, seed=3))
+    # Each seed is timed in several passes spread over the run (this machine's speed moves by
+    # a third within a minute): the median over passes and seeds spans those swings.
+    pass_medians: dict[tuple[str, int], list[float]] = {}
     for level in levels:
         times: dict[str, list[float]] = {name: [] for name in meshes}
         sizes: dict[str, list[int]] = {name: [] for name in meshes}
-        for k in range(args.seeds):
-            for name, (topology, seeds) in prepared.items():
-                f = seeds[k]
-                topology.tag(f, level)  # warm the caches for this seed
-                times[name].append(median_time(lambda f=f, lv=level, t=topology: t.tag(f, lv), 3))
-                sizes[name].append(len(topology.tag(f, level).faces))
+        for _ in range(args.passes):
+            this_pass: dict[str, list[float]] = {name: [] for name in meshes}
+            for k in range(args.seeds):
+                for name, (topology, seeds) in prepared.items():
+                    f = seeds[k]
+                    sizes[name].append(len(topology.tag(f, level).faces))  # also warms the caches
+                    t = median_time(lambda f=f, lv=level, t=topology: t.tag(f, lv), 3)
+                    this_pass[name].append(t)
+                    times[name].append(t)
+            for name in meshes:
+                pass_medians.setdefault((name, level), []).append(
+                    statistics.median(this_pass[name])
+                )
         for name in meshes:
             results[name, level] = statistics.median(times[name])
             regions[name, level] = statistics.median(sizes[name])
@@ -141,13 +152,19 @@ def main() -> None:
     f1m = 2 * n_big * n_big
     print(
         f"## `topo.tag(face, L)`: {f100k:,} vs {f1m:,} faces "
-        f"(median over {args.seeds} seeds near the middle, each the median of 3)\n"
+        f"(median over {args.seeds} seeds near the middle x {args.passes} passes, "
+        "each the median of 3)\n"
     )
     print("| L | region faces | 100k: ms | 1M: ms | 1M / 100k |")
     print("|---:|---:|---:|---:|---:|")
     for level in levels:
         a, b = results["100k", level], results["1M", level]
         print(f"| {level} | {regions['1M', level]:,.0f} | {ms(a)} | {ms(b)} | {b / a:.2f} |")
+    print("\nMedian of each pass, ms (the spread is the machine's, not the seeds'):\n")
+    for level in levels:
+        for name in meshes:
+            spread = " ".join(ms(t) for t in pass_medians[name, level])
+            print(f"- L = {level}, {name}: {spread}")
 
 
 if __name__ == "__main__":
