@@ -167,12 +167,16 @@ impl Topology {
     /// a degenerate face. O(face size).
     pub fn face_area_normal(&self, f: u32) -> DVec3 {
         match *self.face(f) {
-            [a, b, c] => {
-                let p = self.position(a);
-                (self.position(b) - p).cross(self.position(c) - p)
-            }
+            [a, b, c] => self.triangle_area_normal(a, b, c),
             ref vs => newell(vs.iter().map(|&v| self.position(v))),
         }
+    }
+
+    /// [`Topology::face_area_normal`] of triangle `a b c`.
+    #[inline]
+    fn triangle_area_normal(&self, a: u32, b: u32, c: u32) -> DVec3 {
+        let p = self.position(a);
+        (self.position(b) - p).cross(self.position(c) - p)
     }
 
     /// Unit normal of face `f`, or zero for a degenerate face.
@@ -184,12 +188,11 @@ impl Topology {
     /// O(degree · face size).
     pub fn vertex_normal(&self, v: u32) -> DVec3 {
         if self.all_triangles {
-            // `face_area_normal` of each triangle, summed in the same order.
+            // `face_area_normal` of each triangle, summed in the same order, without its match.
             let mut n = DVec3::ZERO;
             for &f in self.vertex_faces(v) {
                 let vs = &self.face_vertices[3 * f as usize..3 * f as usize + 3];
-                let a = self.positions[vs[0] as usize];
-                n += (self.positions[vs[1] as usize] - a).cross(self.positions[vs[2] as usize] - a);
+                n += self.triangle_area_normal(vs[0], vs[1], vs[2]);
             }
             return n.normalize_or_zero();
         }
