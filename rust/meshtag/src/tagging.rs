@@ -240,11 +240,15 @@ impl<'a> Tagger<'a> {
 
     /// Whether an untagged patch face shares a vertex with the region (growth still possible).
     fn has_untagged_neighbour(&self) -> bool {
-        self.untagged.iter().any(|&lf| {
-            self.patch.face_corners(lf as usize).iter().any(|&lv| {
-                self.topo.vertex_faces(self.patch.verts[lv as usize]).iter().any(|&g| self.in_region(g))
-            })
-        })
+        self.untagged
+            .iter()
+            .any(|&lf| self.patch.face_corners(lf as usize).iter().any(|&lv| self.touches_region(lv)))
+    }
+
+    /// Whether a region face holds local vertex `lv`. The region is in the patch, so the
+    /// patch's fan of `lv` says.
+    fn touches_region(&self, lv: u32) -> bool {
+        self.patch.vertex_faces(lv).iter().any(|&g| self.level[g as usize] >= 0)
     }
 
     /// Grows the patch ring by ring until no frontier vertex lies in `quad` or within `radius`
@@ -441,12 +445,11 @@ impl<'a> Tagger<'a> {
         if runs != 1 {
             return Admission::No;
         }
-        // Vertices on the run: endpoints of shared edges. The region is in the patch, so the
-        // patch's fans say whether another vertex touches it.
+        // Vertices on the run: endpoints of shared edges.
         let corners = self.patch.face_corners(lf);
         for j in 0..k {
             let on_run = shared[j] || shared[prev(j, k)];
-            if !on_run && self.patch.vertex_faces(corners[j]).iter().any(|&g| self.level[g as usize] >= 0) {
+            if !on_run && self.touches_region(corners[j]) {
                 return Admission::No;
             }
         }
