@@ -150,9 +150,20 @@ pub struct UvRepair {
 /// Signed area (shoelace) of a polygon given by local vertex ids, at the float32 precision the
 /// UV is handed out in (a sliver can fold by rounding alone).
 fn signed_area(uv: &[DVec2], poly: &[u32]) -> f64 {
-    let k = poly.len();
-    let at = |j: usize| uv[poly[j % k] as usize].as_vec2().as_dvec2();
-    (0..k).map(|j| at(j).perp_dot(at(j + 1))).sum::<f64>() * 0.5
+    shoelace(poly.len(), |j| uv[poly[j] as usize].as_vec2().as_dvec2()) * 0.5
+}
+
+/// Twice the signed area of the polygon with corners `at(0)..at(k - 1)` (the shoelace sum,
+/// terms in corner order).
+pub(crate) fn shoelace(k: usize, at: impl Fn(usize) -> DVec2) -> f64 {
+    let first = at(0);
+    let (mut prev, mut sum) = (first, 0.0);
+    for j in 1..k {
+        let p = at(j);
+        sum += prev.perp_dot(p);
+        prev = p;
+    }
+    sum + prev.perp_dot(first)
 }
 
 /// Makes the wound UV of a disk-shaped region flip-free. Where the chart folds (a region that

@@ -5,7 +5,7 @@ use glam::{DVec2, DVec3};
 
 use crate::chart::Chart;
 use crate::leveling::{MANY_MATES, OPEN, Patch, Quad, Ring, candidates, snap_anchors};
-use crate::outputs::flip_free_uv;
+use crate::outputs::{flip_free_uv, shoelace};
 use crate::seed::{SeedQuad, seed_quad};
 use crate::topology::{next, prev};
 use crate::{Anchor, ChartKind, MeshError, Mode, Shape, TagOptions, TagStats, Tagging, Topology};
@@ -649,19 +649,12 @@ impl<'a> Tagger<'a> {
             let poly = |lf: u32| -> Vec<u32> {
                 self.patch.face_corners(lf as usize).iter().map(|&lv| slot[lv as usize]).collect()
             };
-            // Most tags fold nothing: look before building the repair's inputs. The test is
-            // `outputs::signed_area <= 0` (shoelace at float32, same order of terms).
+            // Most tags fold nothing: look before building the repair's inputs, with the
+            // repair's own test (the shoelace at float32), the UV rounded once per vertex.
             let rounded: Vec<DVec2> = uv.iter().map(|p| p.as_vec2().as_dvec2()).collect();
             let folded = |lf: &u32| {
                 let cs = self.patch.face_corners(*lf as usize);
-                let at = |lv: u32| rounded[slot[lv as usize] as usize];
-                let (first, mut prev, mut sum) = (at(cs[0]), at(cs[0]), 0.0);
-                for &lv in &cs[1..] {
-                    let p = at(lv);
-                    sum += prev.perp_dot(p);
-                    prev = p;
-                }
-                sum + prev.perp_dot(first) <= 0.0
+                shoelace(cs.len(), |j| rounded[slot[cs[j] as usize] as usize]) <= 0.0
             };
             if self.levels.iter().flatten().any(folded) {
                 let polys: Vec<Vec<u32>> = self.levels.iter().flatten().map(|&lf| poly(lf)).collect();
