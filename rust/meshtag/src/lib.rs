@@ -32,6 +32,7 @@ mod chart;
 mod check;
 mod error;
 mod leveling;
+pub mod memory;
 mod options;
 mod outputs;
 mod seed;

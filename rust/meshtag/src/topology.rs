@@ -1,6 +1,8 @@
 //! Mesh connectivity (vertex -> faces in CSR form) and the per-element geometry the later steps
 //! read. Built once per mesh in O(n); everything after it is O(size of the region).
 
+use std::mem::MaybeUninit;
+
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -20,17 +22,15 @@ use crate::MeshError;
 pub struct Topology {
     scratch: ScratchPool,
     positions: Vec<DVec3>,
+    num_faces: usize,
+    /// Per-face offsets into `face_vertices`; empty when every face is a triangle: then face
+    /// `f` is `face_vertices[3f..3f + 3]`, found without them (one memory access fewer per
+    /// face, which a large mesh pays as a cache miss, and 4 bytes per face less to build).
     face_offsets: Vec<u32>,
     face_vertices: Vec<u32>,
-    /// Every face is a triangle: face `f` is `face_vertices[3f..3f + 3]`, found without the
-    /// offsets (one memory access fewer per face, which a large mesh pays as a cache miss).
-    all_triangles: bool,
     vertex_face_offsets: Vec<u32>,
     vertex_faces: Vec<u32>,
 }
-
-/// Fewest faces per parallel chunk when counting and filling the CSR arrays.
-const MIN_CHUNK: usize = 1 << 15;
 
 impl Topology {
     /// Validates a polygon mesh and builds its adjacency. O(n), parallel.
@@ -44,14 +44,26 @@ impl Topology {
         face_vertices: Vec<u32>,
     ) -> Result<Self, MeshError> {
         validate_positions(&positions)?;
-        let (vertex_face_offsets, vertex_faces) =
-            build_vertex_faces(positions.len(), &face_offsets, &face_vertices)?;
-        let all_triangles = face_vertices.len() == 3 * (face_offsets.len() - 1)
+        validate_offsets(&face_offsets, &face_vertices)?;
+        let num_faces = face_offsets.len() - 1;
+        let all_triangles = face_vertices.len() == 3 * num_faces
             && face_offsets.par_iter().enumerate().all(|(f, &o)| o as usize == 3 * f);
+        if all_triangles {
+            return Topology::triangles(positions, face_vertices);
+        }
+        let nv = positions.len() as u32;
+        let (vertex_face_offsets, vertex_faces) = build_vertex_faces(
+            positions.len(),
+            num_faces,
+            face_vertices.len(),
+            |f| &face_vertices[face_offsets[f] as usize..face_offsets[f + 1] as usize],
+            |f| face_is_valid(f, nv, &face_offsets, &face_vertices),
+        )
+        .map_err(|f| face_error(f, nv, (face_offsets[f], face_offsets[f + 1]), &face_vertices))?;
         Ok(Topology {
             scratch: ScratchPool::default(),
             positions,
-            all_triangles,
+            num_faces,
             face_offsets,
             face_vertices,
             vertex_face_offsets,
@@ -61,11 +73,42 @@ impl Topology {
 
     /// Same as [`Topology::new`] for a triangle mesh given as `(a, b, c)` rows.
     pub fn from_triangles(positions: Vec<DVec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
-        let n = u32::try_from(triangles.len().saturating_mul(3))
-            .map_err(|_| MeshError::TooLarge { what: "face corners" })?;
-        let offsets: Vec<u32> = (0..=n).step_by(3).collect();
-        let corners: Vec<u32> = triangles.iter().flatten().copied().collect();
-        Topology::new(positions, offsets, corners)
+        validate_positions(&positions)?;
+        if triangles.is_empty() {
+            return Err(MeshError::Empty { what: "faces" });
+        }
+        if u32::try_from(triangles.len().saturating_mul(3)).is_err() {
+            return Err(MeshError::TooLarge { what: "face corners" });
+        }
+        let mut corners = crate::memory::vec_with_capacity(3 * triangles.len());
+        corners.par_extend(triangles.as_flattened().par_iter().copied());
+        Topology::triangles(positions, corners)
+    }
+
+    /// A triangle mesh, three `corners` per face; the positions are validated.
+    fn triangles(positions: Vec<DVec3>, corners: Vec<u32>) -> Result<Self, MeshError> {
+        let num_faces = corners.len() / 3;
+        let nv = positions.len() as u32;
+        let (vertex_face_offsets, vertex_faces) = build_vertex_faces(
+            positions.len(),
+            num_faces,
+            corners.len(),
+            |f| &corners[3 * f..3 * f + 3],
+            |f| {
+                let [a, b, c] = [corners[3 * f], corners[3 * f + 1], corners[3 * f + 2]];
+                (a < nv) & (b < nv) & (c < nv) & (a != b) & (b != c) & (c != a)
+            },
+        )
+        .map_err(|f| face_error(f, nv, (3 * f as u32, 3 * f as u32 + 3), &corners))?;
+        Ok(Topology {
+            scratch: ScratchPool::default(),
+            positions,
+            num_faces,
+            face_offsets: Vec::new(),
+            face_vertices: corners,
+            vertex_face_offsets,
+            vertex_faces,
+        })
     }
 
     /// Number of vertices.
@@ -77,14 +120,14 @@ impl Topology {
     /// Number of faces.
     #[inline]
     pub fn num_faces(&self) -> usize {
-        self.face_offsets.len() - 1
+        self.num_faces
     }
 
     /// The vertices of face `f`, in winding order.
     #[inline]
     pub fn face(&self, f: u32) -> &[u32] {
         let f = f as usize;
-        if self.all_triangles {
+        if self.face_offsets.is_empty() {
             return &self.face_vertices[3 * f..3 * f + 3];
         }
         &self.face_vertices[self.face_offsets[f] as usize..self.face_offsets[f + 1] as usize]
@@ -93,7 +136,7 @@ impl Topology {
     /// Whether every face is a triangle.
     #[inline]
     pub(crate) fn all_triangles(&self) -> bool {
-        self.all_triangles
+        self.face_offsets.is_empty()
     }
 
     /// The faces around vertex `v`, in increasing index order. O(1).
@@ -108,9 +151,10 @@ impl Topology {
         (&self.vertex_face_offsets, &self.vertex_faces)
     }
 
-    /// The face offsets and corner array the mesh was built from.
-    pub fn face_csr(&self) -> (&[u32], &[u32]) {
-        (&self.face_offsets, &self.face_vertices)
+    /// The flat corner array: the faces' vertices in turn (three per face for a triangle
+    /// mesh, else as the face offsets the mesh was built from say).
+    pub fn face_vertices(&self) -> &[u32] {
+        &self.face_vertices
     }
 
     /// Whether face `f` has `a -> b` or `b -> a` as one of its edges. O(face size).
@@ -187,7 +231,7 @@ impl Topology {
     /// Area-weighted unit normal at vertex `v` (zero if every face around it is degenerate).
     /// O(degree · face size).
     pub fn vertex_normal(&self, v: u32) -> DVec3 {
-        if self.all_triangles {
+        if self.all_triangles() {
             // `face_area_normal` of each triangle, summed in the same order, without its match.
             let mut n = DVec3::ZERO;
             for &f in self.vertex_faces(v) {
@@ -211,6 +255,9 @@ pub(crate) fn next(j: usize, k: usize) -> usize {
 pub(crate) fn prev(j: usize, k: usize) -> usize {
     if j == 0 { k - 1 } else { j - 1 }
 }
+
+/// Fewest faces per parallel chunk when building the CSR arrays.
+const MIN_CHUNK: usize = 1 << 15;
 
 /// "No local index" in a [`Scratch`] array.
 pub(crate) const ABSENT: u32 = u32::MAX;
@@ -293,8 +340,16 @@ fn validate_positions(positions: &[DVec3]) -> Result<(), MeshError> {
     if u32::try_from(positions.len()).is_err() {
         return Err(MeshError::TooLarge { what: "vertices" });
     }
-    match positions.par_iter().position_first(|p| !p.is_finite()) {
-        Some(v) => Err(MeshError::NonFinite { vertex: v as u32 }),
+    // Branch-free over chunks (it vectorizes); the first bad vertex is looked for only in the
+    // first bad chunk.
+    const CHUNK: usize = 1 << 14;
+    let finite = |p: &DVec3| p.x.is_finite() & p.y.is_finite() & p.z.is_finite();
+    let chunk = positions.par_chunks(CHUNK).position_first(|c| !c.iter().fold(true, |ok, p| ok & finite(p)));
+    match chunk {
+        Some(c) => {
+            let v = c * CHUNK + positions[c * CHUNK..].iter().position(|p| !finite(p)).expect("a bad one");
+            Err(MeshError::NonFinite { vertex: v as u32 })
+        }
         None => Ok(()),
     }
 }
@@ -338,9 +393,8 @@ fn face_is_valid(f: usize, num_vertices: u32, offsets: &[u32], corners: &[u32]) 
     vs.iter().enumerate().all(|(j, &v)| v < num_vertices && !vs[..j].contains(&v))
 }
 
-/// The error that describes invalid face `f`.
-fn face_error(f: usize, num_vertices: u32, offsets: &[u32], corners: &[u32]) -> MeshError {
-    let (s, e) = (offsets[f], offsets[f + 1]);
+/// The error that describes invalid face `f`, whose corners are `corners[s..e]`.
+fn face_error(f: usize, num_vertices: u32, (s, e): (u32, u32), corners: &[u32]) -> MeshError {
     let face = f as u32;
     if e < s {
         return MeshError::InvalidOffsets { reason: format!("offsets decrease at face {f}: {s} then {e}") };
@@ -361,79 +415,334 @@ fn face_error(f: usize, num_vertices: u32, offsets: &[u32], corners: &[u32]) -> 
     MeshError::RepeatedVertex { face, vertex: vs[j] }
 }
 
-/// Validates every face and builds the vertex -> face CSR: a counting sort of (vertex, face)
-/// pairs by vertex, in parallel chunks of faces (validation fused into the counting pass, so
-/// the corners are read twice in all, not three times). The result is the same as the serial
-/// one: within a vertex, faces come in increasing order; the error is the lowest bad face's.
-fn build_vertex_faces(
+/// Validates every face and builds the vertex -> face CSR: within a vertex, faces in
+/// increasing order. On a bad face, the lowest bad face's index. `num_corners`: the corners of
+/// all faces, if they are valid.
+///
+/// A counting sort of the (vertex, face) pairs by vertex, in parallel chunks of faces, the
+/// validation fused into the counting pass. Placed directly, each pair goes to its vertex's
+/// cursor: cheap when face order follows vertex order, as in most meshes; but on a mesh whose
+/// faces are shuffled against its vertices, every write lands somewhere in the whole output,
+/// a cache miss. A sample of runs of consecutive faces tells which: where more than one face
+/// in [`MAX_DISORDER`] starts in another bucket of consecutive vertices than the face before,
+/// the pairs are first partitioned by bucket (a few hundred sequential write streams), then
+/// each bucket is sorted within its own small, cached stretch of the output.
+fn build_vertex_faces<'a>(
     num_vertices: usize,
-    offsets: &[u32],
-    corners: &[u32],
-) -> Result<(Vec<u32>, Vec<u32>), MeshError> {
-    validate_offsets(offsets, corners)?;
-    let num_faces = offsets.len() - 1;
-    let nv = num_vertices as u32;
-    // One chunk per thread (each needs a counter per vertex), at least MIN_CHUNK faces each.
+    num_faces: usize,
+    num_corners: usize,
+    face: impl Fn(usize) -> &'a [u32] + Sync,
+    valid: impl Fn(usize) -> bool + Sync,
+) -> Result<(Vec<u32>, Vec<u32>), usize> {
+    // Buckets of 2^bits vertices: at most ~256 of them (write streams when partitioning), each
+    // small enough for its stretch of the output to stay in cache.
+    let bits = num_vertices.div_ceil(256).next_power_of_two().trailing_zeros().max(10);
+    // One chunk per thread (the direct placing needs a counter per vertex per chunk).
     let per = num_faces.div_ceil(rayon::current_num_threads().max(1)).max(MIN_CHUNK);
     let chunks: Vec<(usize, usize)> =
         (0..num_faces).step_by(per).map(|s| (s, (s + per).min(num_faces))).collect();
+    let mut vertex_faces = crate::memory::uninit_slice(num_corners);
+    let vertex_offsets = if disorder(num_faces, &face, &valid, bits) > 1.0 / MAX_DISORDER as f64 {
+        // A pair fits in 32 bits when the vertex's place in its bucket and the face do.
+        let face_bits = usize::BITS - (num_faces - 1).leading_zeros();
+        let out = &mut vertex_faces;
+        if bits + face_bits <= 32 && !force_wide_pairs() {
+            place_by_buckets::<u32>(num_vertices, &chunks, &face, &valid, bits, face_bits, out)?
+        } else {
+            place_by_buckets::<u64>(num_vertices, &chunks, &face, &valid, bits, 32, out)?
+        }
+    } else {
+        place_directly(num_vertices, &chunks, &face, &valid, &mut vertex_faces)?
+    };
+    // SAFETY: either placing, having counted `num_corners` pairs (it checks), wrote every
+    // pair to its own slot.
+    let vertex_faces = unsafe { vertex_faces.assume_init() };
+    Ok((vertex_offsets, vertex_faces.into_vec()))
+}
+
+/// Above one face in this many starting in another bucket than the face before, the CSR's
+/// pairs are partitioned by bucket before they are placed.
+const MAX_DISORDER: usize = 4;
+
+/// The fraction of sampled faces (64 runs of 64 consecutive valid faces, spread over the
+/// mesh) whose first vertex is in another bucket than the previous face's.
+fn disorder<'a>(
+    num_faces: usize,
+    face: &impl Fn(usize) -> &'a [u32],
+    valid: &impl Fn(usize) -> bool,
+    bits: u32,
+) -> f64 {
+    const RUNS: usize = 64;
+    const RUN: usize = 64;
+    let (mut jumps, mut pairs) = (0usize, 0usize);
+    for r in 0..RUNS {
+        let start = r * num_faces / RUNS;
+        let mut last = None;
+        for f in (start..(start + RUN).min(num_faces)).filter(|&f| valid(f)) {
+            let bucket = face(f)[0] >> bits;
+            if let Some(l) = last {
+                jumps += usize::from(bucket != l);
+                pairs += 1;
+            }
+            last = Some(bucket);
+        }
+    }
+    jumps as f64 / pairs.max(1) as f64
+}
+
+/// The counting pass: per chunk, `count(f, &mut counters)` for each face after checking it.
+/// The error is the lowest bad face.
+fn count_chunks(
+    chunks: &[(usize, usize)],
+    counters: usize,
+    valid: &(impl Fn(usize) -> bool + Sync),
+    count: impl Fn(usize, &mut [u32]) + Sync,
+) -> Result<Vec<Vec<u32>>, usize> {
     let counted: Vec<Result<Vec<u32>, usize>> = chunks
         .par_iter()
         .map(|&(s, e)| {
-            let mut count = vec![0u32; num_vertices];
+            let mut counts = vec![0u32; counters];
             for f in s..e {
-                if !face_is_valid(f, nv, offsets, corners) {
+                if !valid(f) {
                     return Err(f);
                 }
-                for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
-                    count[v as usize] += 1;
-                }
+                count(f, &mut counts);
             }
-            Ok(count)
+            Ok(counts)
         })
         .collect();
-    let mut counts = Vec::with_capacity(counted.len());
-    for c in counted {
-        counts.push(c.map_err(|f| face_error(f, nv, offsets, corners))?);
-    }
-    // Turn counts into each chunk's write cursor per vertex.
-    let mut vertex_offsets = vec![0u32; num_vertices + 1];
-    let mut total = 0u32;
-    for v in 0..num_vertices {
-        vertex_offsets[v] = total;
-        for count in counts.iter_mut() {
-            let c = count[v];
-            count[v] = total;
-            total += c;
+    counted.into_iter().collect() // the first error is the lowest chunk's
+}
+
+/// Placing for an ordered mesh: each chunk counts its faces per vertex, the counts become
+/// per-chunk cursors (the chunks' faces follow each other within a vertex), and each chunk
+/// writes at its cursors. Returns the vertex offsets; writes every slot of `out` once.
+fn place_directly<'a>(
+    num_vertices: usize,
+    chunks: &[(usize, usize)],
+    face: &(impl Fn(usize) -> &'a [u32] + Sync),
+    valid: &(impl Fn(usize) -> bool + Sync),
+    out: &mut [MaybeUninit<u32>],
+) -> Result<Vec<u32>, usize> {
+    let mut cursors = count_chunks(chunks, num_vertices, valid, |f, count| {
+        for &v in face(f) {
+            count[v as usize] += 1;
         }
-    }
+    })?;
+    // Prefix sums over vertices, then chunks within a vertex, in parallel stretches of
+    // vertices: each stretch's total first, then each stretch from its start.
+    let mut vertex_offsets = vec![0u32; num_vertices + 1];
+    const STRETCH: usize = 1 << 16;
+    let totals: Vec<u32> = (0..num_vertices.div_ceil(STRETCH))
+        .into_par_iter()
+        .map(|k| {
+            let range = k * STRETCH..((k + 1) * STRETCH).min(num_vertices);
+            cursors.iter().map(|c| c[range.clone()].iter().sum::<u32>()).sum()
+        })
+        .collect();
+    let starts: Vec<u32> = totals
+        .iter()
+        .scan(0u32, |acc, &t| {
+            let start = *acc;
+            *acc += t;
+            Some(start)
+        })
+        .collect();
+    let total: u32 = totals.iter().sum();
+    assert_eq!(total as usize, out.len(), "the corners of valid faces");
+    let mut per_chunk: Vec<std::slice::ChunksMut<'_, u32>> =
+        cursors.iter_mut().map(|c| c.chunks_mut(STRETCH)).collect();
+    // Per stretch: its start, its offsets, and each chunk's counts there.
+    let stretches: Vec<_> = vertex_offsets[..num_vertices]
+        .chunks_mut(STRETCH)
+        .zip(&starts)
+        .map(|(offsets, &start)| {
+            let counts: Vec<&mut [u32]> =
+                per_chunk.iter_mut().map(|c| c.next().expect("same stretches")).collect();
+            (start, offsets, counts)
+        })
+        .collect();
+    stretches.into_par_iter().for_each(|(mut at, offsets, mut counts)| {
+        for (v, offset) in offsets.iter_mut().enumerate() {
+            *offset = at;
+            for count in counts.iter_mut() {
+                let n = count[v];
+                count[v] = at;
+                at += n;
+            }
+        }
+    });
     vertex_offsets[num_vertices] = total;
-    let mut vertex_faces = vec![0u32; total as usize];
-    let slots = SharedSlots(vertex_faces.as_mut_ptr());
-    chunks.par_iter().zip(counts.par_iter_mut()).for_each(|(&(s, e), cursor)| {
+    let slots = SharedSlots(out.as_mut_ptr().cast());
+    chunks.par_iter().zip(cursors.par_iter_mut()).for_each(|(&(s, e), cursor)| {
         let slots = &slots;
         for f in s..e {
-            for &v in &corners[offsets[f] as usize..offsets[f + 1] as usize] {
+            for &v in face(f) {
                 let at = &mut cursor[v as usize];
-                // SAFETY: cursor ranges of different chunks are disjoint by construction of
-                // the prefix sums above, and each slot is written once.
+                // SAFETY: the cursor ranges of different chunks are disjoint by construction
+                // of the prefix sums above, within `out`, and each slot is written once.
                 unsafe { slots.write(*at as usize, f as u32) };
                 *at += 1;
             }
         }
     });
-    Ok((vertex_offsets, vertex_faces))
+    Ok(vertex_offsets)
 }
 
-struct SharedSlots(*mut u32);
-// SAFETY: used only for disjoint writes, see `build_vertex_faces`.
+/// Placing for a disordered mesh: each chunk counts its corners per bucket, then writes its
+/// pairs (the vertex's place in its bucket above `shift` bits of face, see [`Pair`]) into its
+/// own run of each bucket (bucket-major, so a bucket's pairs are contiguous and in face
+/// order); then each bucket counts, offsets and places its pairs within its stretch of `out`.
+/// Returns the vertex offsets; writes every slot of `out` once.
+fn place_by_buckets<'a, P: Pair>(
+    num_vertices: usize,
+    chunks: &[(usize, usize)],
+    face: &(impl Fn(usize) -> &'a [u32] + Sync),
+    valid: &(impl Fn(usize) -> bool + Sync),
+    bits: u32,
+    shift: u32,
+    out: &mut [MaybeUninit<u32>],
+) -> Result<Vec<u32>, usize> {
+    let buckets = num_vertices.div_ceil(1 << bits);
+    let counts = count_chunks(chunks, buckets, valid, |f, count| {
+        for &v in face(f) {
+            count[(v >> bits) as usize] += 1;
+        }
+    })?;
+    // Where each chunk's run of each bucket starts, and where each bucket starts.
+    let mut run_start = vec![vec![0usize; buckets]; chunks.len()];
+    let mut bucket_start = Vec::with_capacity(buckets + 1);
+    let mut total = 0;
+    for b in 0..buckets {
+        bucket_start.push(total);
+        for (c, count) in counts.iter().enumerate() {
+            run_start[c][b] = total;
+            total += count[b] as usize;
+        }
+    }
+    bucket_start.push(total);
+    assert_eq!(total, out.len(), "the corners of valid faces");
+    let mut pairs: Box<[MaybeUninit<P>]> = crate::memory::uninit_slice(total);
+    let low = (1u32 << bits) - 1;
+    let slots = SharedSlots(pairs.as_mut_ptr().cast());
+    chunks.par_iter().zip(run_start.par_iter_mut()).enumerate().for_each(|(c, (&(s, e), at))| {
+        let slots = &slots;
+        for f in s..e {
+            for &v in face(f) {
+                let at = &mut at[(v >> bits) as usize];
+                // SAFETY: chunk `c`'s run of each bucket is its own (the prefix sums above),
+                // within `pairs`, and it holds exactly the chunk's corners in that bucket
+                // (checked below), so each slot is written once.
+                unsafe { slots.write(*at, P::pack(v & low, f as u32, shift)) };
+                *at += 1;
+            }
+        }
+        let ends = (0..buckets).map(|b| {
+            if c + 1 < counts.len() {
+                run_start_of(&counts, b, c + 1, &bucket_start)
+            } else {
+                bucket_start[b + 1]
+            }
+        });
+        assert!(at.iter().copied().eq(ends), "a chunk wrote as many pairs as it counted");
+    });
+    // SAFETY: the runs tile `pairs`, and each chunk filled its runs (checked above).
+    let pairs = unsafe { pairs.assume_init() };
+    let mut vertex_offsets = vec![0u32; num_vertices + 1];
+    let mut pieces = Vec::with_capacity(buckets);
+    let mut rest = out;
+    for b in 0..buckets {
+        let (piece, tail) = std::mem::take(&mut rest).split_at_mut(bucket_start[b + 1] - bucket_start[b]);
+        pieces.push((&pairs[bucket_start[b]..bucket_start[b + 1]], piece));
+        rest = tail;
+    }
+    vertex_offsets[..num_vertices].par_chunks_mut(1 << bits).zip(pieces).enumerate().for_each(
+        |(b, (offsets, (pairs, out)))| {
+            let mut at = vec![0u32; offsets.len()];
+            for &p in pairs {
+                at[p.place(shift)] += 1;
+            }
+            let mut sum = 0u32;
+            for (o, a) in offsets.iter_mut().zip(at.iter_mut()) {
+                *o = bucket_start[b] as u32 + sum;
+                (*a, sum) = (sum, sum + *a);
+            }
+            for &p in pairs {
+                let slot = &mut at[p.place(shift)];
+                out[*slot as usize].write(p.face(shift));
+                *slot += 1;
+            }
+        },
+    );
+    vertex_offsets[num_vertices] = total as u32;
+    Ok(vertex_offsets)
+}
+
+/// Where chunk `c`'s run of bucket `b` starts.
+fn run_start_of(counts: &[Vec<u32>], b: usize, c: usize, bucket_start: &[usize]) -> usize {
+    bucket_start[b] + counts[..c].iter().map(|count| count[b] as usize).sum::<usize>()
+}
+
+/// Whether the bucketed placing uses `u64` pairs even where `u32` ones fit (tests of the wide
+/// path, on meshes small enough for the narrow one).
+#[cfg(test)]
+fn force_wide_pairs() -> bool {
+    tests::WIDE_PAIRS.load(std::sync::atomic::Ordering::Relaxed)
+}
+#[cfg(not(test))]
+fn force_wide_pairs() -> bool {
+    false
+}
+
+/// A (vertex, face) pair of the bucketed placing: the vertex's place in its bucket above
+/// `shift` bits of face. `u32` when both fit (a 1M-face mesh: 11 + 20 bits), else `u64`
+/// (shift 32): half the memory to write and read back when they fit.
+trait Pair: Copy + Send + Sync {
+    fn pack(place: u32, face: u32, shift: u32) -> Self;
+    fn place(self, shift: u32) -> usize;
+    fn face(self, shift: u32) -> u32;
+}
+
+impl Pair for u32 {
+    #[inline]
+    fn pack(place: u32, face: u32, shift: u32) -> Self {
+        place << shift | face
+    }
+    #[inline]
+    fn place(self, shift: u32) -> usize {
+        (self >> shift) as usize
+    }
+    #[inline]
+    fn face(self, shift: u32) -> u32 {
+        self & ((1 << shift) - 1)
+    }
+}
+
+impl Pair for u64 {
+    #[inline]
+    fn pack(place: u32, face: u32, _: u32) -> Self {
+        u64::from(place) << 32 | u64::from(face)
+    }
+    #[inline]
+    fn place(self, _: u32) -> usize {
+        (self >> 32) as usize
+    }
+    #[inline]
+    fn face(self, _: u32) -> u32 {
+        self as u32
+    }
+}
+
+/// A buffer that parallel chunks write at disjoint indices.
+struct SharedSlots(*mut u8);
+// SAFETY: used only for disjoint writes, see `place_directly` and `place_by_buckets`.
 unsafe impl Sync for SharedSlots {}
 impl SharedSlots {
     /// # Safety
-    /// `i` must be in bounds and written by no other thread.
-    unsafe fn write(&self, i: usize, value: u32) {
+    /// The buffer holds `T`s; `i` must be in bounds and written by no other thread.
+    unsafe fn write<T>(&self, i: usize, value: T) {
         // SAFETY: guaranteed by the caller.
-        unsafe { self.0.add(i).write(value) }
+        unsafe { self.0.cast::<T>().add(i).write(value) }
     }
 }
 
@@ -486,6 +795,104 @@ mod tests {
         }
         for (v, faces) in serial.iter().enumerate() {
             assert_eq!(t.vertex_faces(v as u32), faces.as_slice());
+        }
+    }
+
+    /// Set by the test of both placings: bucketed pairs are `u64` while it is set (other tests
+    /// running meanwhile build the same CSR either way).
+    pub(super) static WIDE_PAIRS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+    /// The CSR by a plain serial counting sort.
+    fn serial_csr(t: &Topology) -> Vec<Vec<u32>> {
+        let mut serial = vec![Vec::new(); t.num_vertices()];
+        for f in 0..t.num_faces() as u32 {
+            for &v in t.face(f) {
+                serial[v as usize].push(f);
+            }
+        }
+        serial
+    }
+
+    #[test]
+    fn both_placings_build_the_serial_csr_and_find_the_lowest_bad_face() {
+        // Triangles, quads and hexagons over a 300 x 300 grid (several chunks, ~90 buckets),
+        // faces in grid order (placed directly) and shuffled (partitioned by bucket first).
+        let n = 300u32;
+        let id = |i: u32, j: u32| j * (n + 1) + i;
+        let positions: Vec<DVec3> =
+            (0..=n).flat_map(|j| (0..=n).map(move |i| DVec3::new(f64::from(i), f64::from(j), 0.0))).collect();
+        let mut faces: Vec<Vec<u32>> = Vec::new();
+        for j in 0..n {
+            let mut i = 0;
+            while i < n {
+                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                match (i + j) % 3 {
+                    0 => faces.extend([vec![a, b, c], vec![a, c, d]]),
+                    1 if i + 1 < n => {
+                        faces.push(vec![a, b, id(i + 2, j), id(i + 2, j + 1), c, d]);
+                        i += 1;
+                    }
+                    _ => faces.push(vec![a, b, c, d]),
+                }
+                i += 1;
+            }
+        }
+        fn shuffle<T: Clone>(items: &[T]) -> Vec<T> {
+            let (mut out, mut state) = (items.to_vec(), 7u64);
+            for k in (1..out.len()).rev() {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                out.swap(k, (state >> 33) as usize % (k + 1));
+            }
+            out
+        }
+        let shuffled = shuffle(&faces);
+        let triangles: Vec<[u32; 3]> = (0..2 * n * n)
+            .map(|k| {
+                let (i, j) = (k / 2 % n, k / 2 / n);
+                let (a, c) = (id(i, j), id(i + 1, j + 1));
+                if k % 2 == 0 { [a, id(i + 1, j), c] } else { [a, c, id(i, j + 1)] }
+            })
+            .collect();
+        let shuffled_triangles = shuffle(&triangles);
+        let build = |faces: &[Vec<u32>]| {
+            let mut offsets = vec![0u32];
+            let corners: Vec<u32> = faces.iter().flatten().copied().collect();
+            for f in faces {
+                offsets.push(offsets.last().unwrap() + f.len() as u32);
+            }
+            (offsets, corners)
+        };
+        for faces in [&faces, &shuffled] {
+            let (offsets, corners) = build(faces);
+            let t = Topology::new(positions.clone(), offsets.clone(), corners.clone()).unwrap();
+            assert!(t.num_faces() > 2 * MIN_CHUNK && !t.all_triangles());
+            for (v, fs) in serial_csr(&t).iter().enumerate() {
+                assert_eq!(t.vertex_faces(v as u32), fs.as_slice(), "vertex {v}");
+            }
+            // Two bad faces in different chunks: the lower one is named.
+            let mut bad = corners.clone();
+            let (early, late) = (offsets[10] as usize, offsets[t.num_faces() - 10] as usize);
+            bad[late] = positions.len() as u32;
+            bad[early + 1] = bad[early];
+            let e = Topology::new(positions.clone(), offsets, bad).unwrap_err();
+            assert!(matches!(e, MeshError::RepeatedVertex { face: 10, .. }), "{e}");
+        }
+        for tris in [&triangles, &shuffled_triangles] {
+            let t = Topology::from_triangles(positions.clone(), tris).unwrap();
+            assert!(t.all_triangles());
+            for (v, fs) in serial_csr(&t).iter().enumerate() {
+                assert_eq!(t.vertex_faces(v as u32), fs.as_slice(), "vertex {v}");
+            }
+            // The same with 64-bit pairs (for meshes too large for 32-bit ones).
+            WIDE_PAIRS.store(true, std::sync::atomic::Ordering::Relaxed);
+            let wide = Topology::from_triangles(positions.clone(), tris).unwrap();
+            WIDE_PAIRS.store(false, std::sync::atomic::Ordering::Relaxed);
+            assert_eq!(wide.vertex_face_csr(), t.vertex_face_csr());
+            let mut bad = tris.clone();
+            bad[tris.len() - 3][2] = positions.len() as u32 + 7;
+            let e = Topology::from_triangles(positions.clone(), &bad).unwrap_err();
+            let face = tris.len() as u32 - 3;
+            assert!(matches!(e, MeshError::IndexOutOfRange { face: f, .. } if f == face), "{e}");
         }
     }
 
