@@ -19,6 +19,7 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySlice, PyTuple};
+use rayon::prelude::*;
 
 use meshtag::{ChartKind, Mode, Shape, TagOptions};
 
@@ -210,11 +211,17 @@ impl<'py> Floats<'py> {
 impl FloatView<'_> {
     /// The positions for the core (which owns them): one pass over the numpy memory.
     fn to_points(&self) -> Vec<DVec3> {
-        fn points<T: Copy + Into<f64>>(v: &ArrayViewD<'_, T>) -> Vec<DVec3> {
+        fn points<T: Copy + Into<f64> + Sync>(v: &ArrayViewD<'_, T>) -> Vec<DVec3> {
             match v.as_slice() {
-                // C order: rows are consecutive triples.
+                // C order: rows are consecutive triples, converted in parallel straight into
+                // memory advised for 2 MB pages (a 1M-vertex mesh's 24 MB are otherwise ~6,000
+                // page faults, which cost more than the copy).
                 Some(s) => {
-                    s.chunks_exact(3).map(|c| DVec3::new(c[0].into(), c[1].into(), c[2].into())).collect()
+                    let mut out = meshtag::memory::vec_with_capacity(s.len() / 3);
+                    out.par_extend(
+                        s.par_chunks_exact(3).map(|c| DVec3::new(c[0].into(), c[1].into(), c[2].into())),
+                    );
+                    out
                 }
                 // Fortran order or strided: walk the rows (logical order, not memory order).
                 None => {
