@@ -297,6 +297,13 @@ fn indices_u32<T: IndexElement>(name: &str, v: &ArrayViewD<'_, T>) -> Result<Vec
         })
     };
     match v.as_slice() {
+        // Contiguous and all in range (checked first, in parallel): converted in parallel into
+        // memory advised for 2 MB pages. Otherwise one pass that stops at the first bad index.
+        Some(s) if s.par_iter().all(|&x| x.to_u32().is_some()) => {
+            let mut out = meshtag::memory::vec_with_capacity(s.len());
+            out.par_extend(s.par_iter().map(|&x| x.to_u32().unwrap_or(u32::MAX)));
+            Ok(out)
+        }
         Some(s) => s.iter().enumerate().map(|(i, &x)| convert(i, x)).collect(),
         None => v.iter().enumerate().map(|(i, &x)| convert(i, x)).collect(),
     }
@@ -369,18 +376,16 @@ impl Topology {
         let (p, t) = (positions.view(), triangles.view());
         let inner = run_core(py, move || {
             let positions = p.to_points();
-            // uint32 in C order is borrowed as it is; anything else is converted once.
-            let converted;
-            let flat: &[u32] = match &t {
-                IntView::U32(v) if v.as_slice().is_some() => v.as_slice().expect("checked"),
-                _ => {
-                    converted = t.to_u32("triangles")?;
-                    &converted
+            // uint32 in C order is borrowed and copied once by the core; anything else is
+            // converted once, and the core keeps the conversion.
+            match &t {
+                IntView::U32(v) if v.as_slice().is_some() => {
+                    let (rows, rest) = v.as_slice().expect("checked").as_chunks::<3>();
+                    debug_assert!(rest.is_empty(), "the shape check guarantees 3 columns");
+                    Ok(meshtag::Topology::from_triangles(positions, rows)?)
                 }
-            };
-            let (rows, rest) = flat.as_chunks::<3>();
-            debug_assert!(rest.is_empty(), "the shape check guarantees 3 columns");
-            Ok(meshtag::Topology::from_triangles(positions, rows)?)
+                _ => Ok(meshtag::Topology::from_triangle_corners(positions, t.to_u32("triangles")?)?),
+            }
         })?;
         Ok(Topology { inner: Arc::new(inner) })
     }

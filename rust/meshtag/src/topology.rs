@@ -85,6 +85,25 @@ impl Topology {
         Topology::triangles(positions, corners)
     }
 
+    /// Same as [`Topology::from_triangles`], the corners flat (three per face) and kept
+    /// without a copy. Errors as [`Topology::new`], and a number of corners that is not a
+    /// multiple of 3.
+    pub fn from_triangle_corners(positions: Vec<DVec3>, corners: Vec<u32>) -> Result<Self, MeshError> {
+        validate_positions(&positions)?;
+        if corners.is_empty() {
+            return Err(MeshError::Empty { what: "faces" });
+        }
+        if u32::try_from(corners.len()).is_err() {
+            return Err(MeshError::TooLarge { what: "face corners" });
+        }
+        if corners.len() % 3 != 0 {
+            return Err(MeshError::InvalidOffsets {
+                reason: format!("{} triangle corners is not a multiple of 3", corners.len()),
+            });
+        }
+        Topology::triangles(positions, corners)
+    }
+
     /// A triangle mesh, three `corners` per face; the positions are validated.
     fn triangles(positions: Vec<DVec3>, corners: Vec<u32>) -> Result<Self, MeshError> {
         let num_faces = corners.len() / 3;
@@ -918,6 +937,16 @@ mod tests {
             MeshError::Empty { what: "vertices" }
         );
         assert_eq!(Topology::new(p(), vec![0], vec![]).unwrap_err(), MeshError::Empty { what: "faces" });
+        let e = Topology::from_triangle_corners(p(), vec![0, 1, 2, 0]).unwrap_err();
+        assert!(e.to_string().contains("not a multiple of 3"), "{e}");
+        let e = Topology::from_triangle_corners(p(), vec![0, 1, 2, 2, 1, 3]).unwrap_err();
+        assert!(matches!(e, MeshError::IndexOutOfRange { face: 1, vertex: 3, .. }), "{e}");
+        let flat = Topology::from_triangle_corners(p(), vec![0, 1, 2]).unwrap();
+        let rows = Topology::from_triangles(p(), &[[0, 1, 2]]).unwrap();
+        assert_eq!(
+            (flat.face_vertices(), flat.vertex_face_csr()),
+            (rows.face_vertices(), rows.vertex_face_csr())
+        );
     }
 
     #[test]
