@@ -1,16 +1,17 @@
 """Benchmark of the native API (not a test): topology build against numpy, and tag cost.
 
-1. `meshtag.Topology.from_triangles` on a ~1M-triangle mesh (a 708 x 708-cell grid, jittered,
-   faces shuffled) against numpy building the same vertex -> face CSR (stable argsort of the
-   corners + bincount/cumsum offsets), in the same run. meshtag also validates the mesh
-   (index range, repeated vertices, finite positions); numpy does not.
+1. `meshtag.Topology.from_triangles` on a ~1M-triangle mesh (a 708 x 708-cell grid, jittered),
+   faces in grid order and shuffled, against numpy: `np.argsort` of the corner array (the
+   default, unstable sort: the issue's baseline) and the same vertex -> face CSR as meshtag's
+   (stable argsort + bincount/cumsum offsets). All timed in turn, repeat by repeat. meshtag
+   also validates the mesh (index range, repeated vertices, finite positions); numpy does not.
 2. `topo.tag(face, L)` for L = 8, 16, 32 on a ~100k-face and a ~1M-face mesh of the same kind,
    seeds near the middle, the two meshes timed in turn seed by seed, in several passes; the
    ratio 1M / 100k shows whether a tag costs O(region), not O(n).
 
 Medians over repeats (and over seeds for tags). Prints markdown tables.
 
-    .venv/bin/python bench/bench_native.py [--repeats 7] [--seeds 15] [--passes 5]
+    .venv/bin/python bench/bench_native.py [--repeats 11] [--seeds 15] [--passes 5]
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ import numpy as np
 import meshtag
 
 
-def grid_mesh(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """n x n cells, two triangles each, positions jittered, faces in random order."""
+def grid_mesh(n: int, seed: int, shuffle: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """n x n cells, two triangles each, positions jittered, faces in random or grid order."""
     rng = np.random.default_rng(seed)
     j, i = np.mgrid[0 : n + 1, 0 : n + 1]
     pos = np.stack([i.ravel(), j.ravel(), np.zeros(i.size)], axis=1).astype(np.float64)
@@ -39,8 +40,8 @@ def grid_mesh(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     tris = np.stack(
         [np.stack([a, a + 1, a + n + 2], 1), np.stack([a, a + n + 2, a + n + 1], 1)], 1
     ).reshape(-1, 3)
-    tris = tris[rng.permutation(len(tris))].astype(np.uint32)
-    return pos, tris
+    order = rng.permutation(len(tris))
+    return pos, (tris[order] if shuffle else tris).astype(np.uint32)
 
 
 def middle_seeds(pos: np.ndarray, tris: np.ndarray, n: int, count: int, seed: int) -> list[int]:
@@ -59,6 +60,19 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def median_times_in_turn(fns: dict[str, object], repeats: int) -> dict[str, float]:
+    """Median time of each function, the functions timed in turn, repeat by repeat (a change of
+    the machine's speed hits them alike)."""
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            result = fn()
+            times[name].append(time.perf_counter() - start)
+            del result  # freed before the next one runs
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
 def numpy_csr(tris: np.ndarray, num_vertices: int) -> tuple[np.ndarray, np.ndarray]:
     corners = tris.ravel()
     order = np.argsort(corners, kind="stable")
@@ -74,7 +88,7 @@ def ms(seconds: float) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7, help="repeats per build timing (>= 7)")
+    parser.add_argument("--repeats", type=int, default=11, help="repeats per build timing (>= 7)")
     parser.add_argument("--seeds", type=int, default=15, help="seeds per tag timing")
     parser.add_argument("--passes", type=int, default=5, help="passes over the seeds per level")
     args = parser.parse_args()
@@ -88,31 +102,39 @@ def main() -> None:
         f"{platform.python_version()}, {os.cpu_count()} CPUs ({platform.machine()})\n"
     )
 
-    # 1. Topology build against numpy's CSR.
+    # 1. Topology build against numpy.
     n_big = 708
-    pos, tris = grid_mesh(n_big, seed=1)
-    nv = len(pos)
-    offsets, vertex_faces = numpy_csr(tris, nv)
-    topo = meshtag.Topology.from_triangles(pos, tris)
-    assert topo.num_faces == len(tris) and topo.num_vertices == nv
-    assert offsets[-1] == 3 * len(tris) and len(vertex_faces) == 3 * len(tris)
-    t_core = median_time(lambda: meshtag.Topology.from_triangles(pos, tris), repeats)
-    tris64 = tris.astype(np.int64)
-    t_core_i64 = median_time(lambda: meshtag.Topology.from_triangles(pos, tris64), repeats)
-    t_numpy = median_time(lambda: numpy_csr(tris, nv), repeats)
-    print(f"## Topology build: {len(tris):,} triangles, {nv:,} vertices (median of {repeats})\n")
-    print("| what | ms | ratio to numpy |")
-    print("|---|---:|---:|")
-    print(f"| numpy CSR (stable argsort + bincount/cumsum) | {ms(t_numpy)} | 1.00 |")
+    print(f"## Topology build: {2 * n_big * n_big:,} triangles (median of {repeats}, in turn)\n")
     print(
-        "| `meshtag.Topology.from_triangles` (float64, uint32) | "
-        f"{ms(t_core)} | {t_core / t_numpy:.2f} |"
+        "| face order | numpy `argsort`, ms | numpy CSR (stable argsort), ms | "
+        "`from_triangles` (float64, uint32), ms | (int64 indices), ms | "
+        "ratio to `argsort` | ratio to CSR |"
     )
-    print(
-        "| `meshtag.Topology.from_triangles` (float64, int64: converted) | "
-        f"{ms(t_core_i64)} | {t_core_i64 / t_numpy:.2f} |"
-    )
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for order in ["grid", "shuffled"]:
+        pos, tris = grid_mesh(n_big, seed=1, shuffle=order == "shuffled")
+        nv = len(pos)
+        offsets, vertex_faces = numpy_csr(tris, nv)
+        topo = meshtag.Topology.from_triangles(pos, tris)
+        assert topo.num_faces == len(tris) and topo.num_vertices == nv
+        assert offsets[-1] == 3 * len(tris) and len(vertex_faces) == 3 * len(tris)
+        tris64 = tris.astype(np.int64)
+        corners = tris.ravel()
+        t = median_times_in_turn(
+            {
+                "argsort": lambda c=corners: np.argsort(c),
+                "csr": lambda t=tris, n=nv: numpy_csr(t, n),
+                "core": lambda p=pos, t=tris: meshtag.Topology.from_triangles(p, t),
+                "core_i64": lambda p=pos, t=tris64: meshtag.Topology.from_triangles(p, t),
+            },
+            repeats,
+        )
+        print(
+            f"| {order} | {ms(t['argsort'])} | {ms(t['csr'])} | {ms(t['core'])} | "
+            f"{ms(t['core_i64'])} | {t['core'] / t['argsort']:.2f} | {t['core'] / t['csr']:.2f} |"
+        )
     print()
+    pos, tris = grid_mesh(n_big, seed=1)
 
     # 2. Tag cost against mesh size.
     n_small = 224
