@@ -53,6 +53,8 @@ pub(crate) struct Chart {
     seed_frame: Frame,
     /// Chart position per local vertex.
     pub uv: Vec<DVec2>,
+    /// Position in space per local vertex (a compact copy of the mesh's, read many times).
+    pos: Vec<DVec3>,
     frames: Vec<Frame>,
     /// Area-weighted vertex normal per local vertex (zero if degenerate).
     normals: Vec<DVec3>,
@@ -78,6 +80,7 @@ impl Chart {
             center: seed.center,
             seed_frame,
             uv: Vec::with_capacity(cap),
+            pos: Vec::with_capacity(cap),
             frames: Vec::with_capacity(cap),
             normals: Vec::with_capacity(cap),
             dist: Vec::with_capacity(cap),
@@ -87,9 +90,9 @@ impl Chart {
             sources: Vec::new(),
             neighbors: Vec::new(),
         };
-        chart.resize(patch.verts.len());
+        chart.resize(topo, patch);
         for (local, &v) in patch.verts.iter().enumerate() {
-            let p = topo.position(v);
+            let p = chart.pos[local];
             chart.uv[local] = chart.project(p);
             chart.dist[local] = p.distance(seed.center);
             chart.normals[local] = topo.vertex_normal(v);
@@ -112,7 +115,10 @@ impl Chart {
         DVec2::new(d.dot(self.seed_frame[0]), d.dot(self.seed_frame[1]))
     }
 
-    fn resize(&mut self, n: usize) {
+    /// Room for the patch's vertices, the new ones' positions copied.
+    fn resize(&mut self, topo: &Topology, patch: &Patch) {
+        let n = patch.verts.len();
+        self.pos.extend(patch.verts[self.pos.len()..].iter().map(|&v| topo.position(v)));
         self.uv.resize(n, DVec2::ZERO);
         self.frames.resize(n, self.seed_frame);
         self.normals.resize(n, DVec3::ZERO);
@@ -122,11 +128,11 @@ impl Chart {
 
     /// Charts the vertices of patch faces `first_new_face..`. O(new faces · degree · log).
     pub fn extend(&mut self, topo: &Topology, patch: &Patch, first_new_face: usize) {
-        self.resize(patch.verts.len());
+        self.resize(topo, patch);
         if self.kind == ChartKind::Planar {
             for local in 0..patch.verts.len() {
                 if !self.settled[local] {
-                    self.uv[local] = self.project(topo.position(patch.verts[local]));
+                    self.uv[local] = self.project(self.pos[local]);
                     self.normals[local] = topo.vertex_normal(patch.verts[local]);
                     self.settled[local] = true;
                 }
@@ -140,7 +146,7 @@ impl Chart {
                 let (a, b) = (corners[j], corners[crate::topology::next(j, k)]);
                 for (s, t) in [(a, b), (b, a)] {
                     if self.settled[s as usize] && !self.settled[t as usize] {
-                        self.push(topo, patch, s, t);
+                        self.push(s, t);
                     }
                 }
             }
@@ -159,7 +165,7 @@ impl Chart {
             self.settle(topo, patch, w, parent as usize, dist, &neighbors);
             for &x in &neighbors {
                 if !self.settled[x as usize] {
-                    self.push(topo, patch, vertex, x);
+                    self.push(vertex, x);
                 }
             }
         }
@@ -168,8 +174,8 @@ impl Chart {
 
     /// Offers `to` a path through settled `from`; queued only if shorter than its best so far
     /// (`dist` holds tentative distances of unsettled vertices).
-    fn push(&mut self, topo: &Topology, patch: &Patch, from: u32, to: u32) {
-        let len = topo.position(patch.verts[from as usize]).distance(topo.position(patch.verts[to as usize]));
+    fn push(&mut self, from: u32, to: u32) {
+        let len = self.pos[from as usize].distance(self.pos[to as usize]);
         let dist = self.dist[from as usize] + len;
         if dist < self.dist[to as usize] {
             self.dist[to as usize] = dist;
@@ -188,7 +194,7 @@ impl Chart {
         neighbors: &[u32],
     ) {
         let gw = patch.verts[w];
-        let pw = topo.position(gw);
+        let pw = self.pos[w];
         let mut sources = std::mem::take(&mut self.sources); // reused: no allocation per vertex
         sources.clear();
         if self.upwind {
@@ -203,7 +209,7 @@ impl Chart {
         }
         let (mut sum, mut weight) = (DVec2::ZERO, 0.0);
         for &u in &sources {
-            let (est, len2) = self.estimate(u, pw - topo.position(patch.verts[u]));
+            let (est, len2) = self.estimate(u, pw - self.pos[u]);
             // Inverse squared edge length; a zero-length edge decides alone.
             let wgt = if len2 > 0.0 { 1.0 / len2 } else { 1e300 };
             sum += est * wgt;
@@ -230,7 +236,7 @@ impl Chart {
 
     /// A chart point carried back to space: through the seed plane (planar), or from the
     /// nearest charted vertex along its tangent frame (exp). O(patch vertices).
-    pub fn to_space(&self, topo: &Topology, patch: &Patch, q: DVec2) -> DVec3 {
+    pub fn to_space(&self, q: DVec2) -> DVec3 {
         if self.kind == ChartKind::Planar {
             let [e1, e2, _] = self.seed_frame;
             return self.center + e1 * q.x + e2 * q.y;
@@ -241,7 +247,7 @@ impl Chart {
             .expect("level 0 is charted");
         let [e1, e2, _] = self.frames[nearest];
         let d = q - self.uv[nearest];
-        topo.position(patch.verts[nearest]) + e1 * d.x + e2 * d.y
+        self.pos[nearest] + e1 * d.x + e2 * d.y
     }
 }
 

@@ -84,7 +84,10 @@ impl<'a> Tagger<'a> {
         let patch = Patch::new(topo, &seed.level0);
         let chart = Chart::new(opts.chart, &seed, topo, &patch);
         let n0 = patch.faces.len();
-        let mut level = Vec::with_capacity(patch.faces.capacity()); // see `Chart::new`
+        // Sized like the last tag's patch (see `Chart::new`): they grow with the patch, and
+        // growing by doubling would copy them.
+        let (faces, verts) = (patch.faces.capacity(), patch.verts.capacity());
+        let mut level = Vec::with_capacity(faces);
         level.resize(n0, 0);
         let mut t = Tagger {
             topo,
@@ -93,11 +96,11 @@ impl<'a> Tagger<'a> {
             patch,
             chart,
             level,
-            untagged: Vec::new(),
-            outer_vertex: Vec::new(),
-            visit: Vec::new(),
-            outer: Vec::new(),
-            open: Vec::new(),
+            untagged: Vec::with_capacity(faces),
+            outer_vertex: Vec::with_capacity(verts),
+            visit: Vec::with_capacity(faces),
+            outer: Vec::with_capacity(faces),
+            open: Vec::with_capacity(verts),
             open_seen: 0,
             vectors: [DVec2::ZERO; 4],
             tol: 0.0,
@@ -107,7 +110,7 @@ impl<'a> Tagger<'a> {
             hit_boundary: false,
             stats: TagStats::default(),
         };
-        t.open = (0..t.patch.verts.len() as u32).collect();
+        t.open.extend(0..t.patch.verts.len() as u32);
         t.open_seen = t.patch.verts.len();
         t.init_seed_box();
         t
@@ -142,7 +145,7 @@ impl<'a> Tagger<'a> {
             chart: b0.0[d],
             point: match vertices[d] {
                 Some(v) => self.topo.position(v),
-                None => self.chart.to_space(self.topo, &self.patch, b0.0[d]),
+                None => self.chart.to_space(b0.0[d]),
             },
         });
         self.boxes.push(b0);
@@ -227,7 +230,7 @@ impl<'a> Tagger<'a> {
                     chart: quad.0[d],
                     point: match vertex {
                         Some(v) => self.topo.position(v),
-                        None => self.chart.to_space(self.topo, &self.patch, quad.0[d]),
+                        None => self.chart.to_space(quad.0[d]),
                     },
                 }
             });
@@ -314,7 +317,7 @@ impl<'a> Tagger<'a> {
     /// order.
     fn tag_level(&mut self, i: u32, ring: &Ring) -> Vec<u32> {
         let robust = self.opts.mode == Mode::Robust;
-        let mut cands = Vec::new();
+        let mut cands = Vec::with_capacity(self.untagged.len());
         // Every candidate has its centroid or a corner in B^i, so its corners' bounds meet
         // B^i's: an exact, cheap first test.
         let (lo, hi) = ring.outer.bounds();
@@ -549,7 +552,8 @@ impl<'a> Tagger<'a> {
 
     fn outer_vertex(&mut self, lv: u32) -> bool {
         if self.outer_vertex.len() != self.patch.verts.len() {
-            self.outer_vertex = vec![None; self.patch.verts.len()];
+            self.outer_vertex.clear();
+            self.outer_vertex.resize(self.patch.verts.len(), None);
         }
         if let Some(b) = self.outer_vertex[lv as usize] {
             return b;
@@ -608,8 +612,9 @@ impl<'a> Tagger<'a> {
         let hit_boundary = self.hit_boundary
             || levels_reached < requested
             || self.levels[1..].iter().flatten().any(|&lf| self.has_border_edge(lf as usize));
-        let mut faces = Vec::new();
-        let mut level_offsets = vec![0u32];
+        let mut faces = Vec::with_capacity(self.levels.iter().map(Vec::len).sum());
+        let mut level_offsets = Vec::with_capacity(self.levels.len() + 1);
+        level_offsets.push(0);
         for level in &self.levels {
             faces.extend(level.iter().map(|&lf| self.patch.faces[lf as usize]));
             level_offsets.push(faces.len() as u32);
