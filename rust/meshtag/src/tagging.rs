@@ -411,10 +411,8 @@ impl<'a> Tagger<'a> {
     /// region form one run (at least one, not all), each shared edge has one region face, and
     /// no other vertex of it touches the region. All edges shared means it closes a component.
     fn keeps_disk(&self, lf: usize) -> Admission {
-        let topo = self.topo;
-        let f = self.patch.faces[lf];
-        let vs = topo.face(f);
-        let k = vs.len();
+        let corners = self.patch.face_corners(lf);
+        let k = corners.len();
         let mut shared = [false; 16];
         let mut shared_vec;
         let shared: &mut [bool] = if k <= 16 {
@@ -428,7 +426,9 @@ impl<'a> Tagger<'a> {
             let n = match mates[j] {
                 OPEN => 0,
                 MANY_MATES => {
-                    topo.edge_faces(vs[j], vs[next(j, k)]).filter(|&g| g != f && self.in_region(g)).count()
+                    let (f, verts) = (self.patch.faces[lf], &self.patch.verts);
+                    let (a, b) = (verts[corners[j] as usize], verts[corners[next(j, k)] as usize]);
+                    self.topo.edge_faces(a, b).filter(|&g| g != f && self.in_region(g)).count()
                 }
                 g => usize::from(self.level[g as usize] >= 0),
             };
@@ -449,7 +449,6 @@ impl<'a> Tagger<'a> {
             return Admission::No;
         }
         // Vertices on the run: endpoints of shared edges.
-        let corners = self.patch.face_corners(lf);
         for j in 0..k {
             let on_run = shared[j] || shared[prev(j, k)];
             if !on_run && self.touches_region(corners[j]) {
