@@ -1,7 +1,7 @@
 //! Benchmarks of the core (not part of the test suite): `cargo bench -p meshtag`.
 //!
-//! - topology of a 1M-triangle mesh (jittered 708 x 708 grid, face order shuffled), beside a
-//!   plain serial counting sort of the same vertex -> face CSR;
+//! - topology of a 1M-triangle mesh (jittered 708 x 708 grid, face order shuffled, and in grid
+//!   order), beside a plain serial counting sort of the same vertex -> face CSR (shuffled);
 //! - a tag of 8, 16 and 32 levels on a 100k-face and a 1M-face irregular mesh, default options,
 //!   seeds near the middle: the cost must follow the region, not the mesh.
 
@@ -23,6 +23,8 @@ fn mesh(cells: usize) -> Mesh {
 }
 
 static M1: LazyLock<Mesh> = LazyLock::new(|| mesh(708));
+/// The same grid with its faces in grid order (face order following vertex order).
+static M1_GRID: LazyLock<Mesh> = LazyLock::new(|| common::bench_grid(708, &mut common::Rng(42)));
 static T100K: LazyLock<(Topology, Vec<u32>)> = LazyLock::new(|| with_seeds(mesh(224)));
 static T1M: LazyLock<(Topology, Vec<u32>)> = LazyLock::new(|| with_seeds(M1.clone()));
 
@@ -36,6 +38,13 @@ fn with_seeds(m: Mesh) -> (Topology, Vec<u32>) {
 #[divan::bench(sample_count = 15)]
 fn topology_1m_triangles(b: Bencher) {
     let m = &*M1;
+    b.with_inputs(|| (m.positions.clone(), m.offsets.clone(), m.corners.clone()))
+        .bench_values(|(p, o, c)| Topology::new(p, o, c).unwrap());
+}
+
+#[divan::bench(sample_count = 15)]
+fn topology_1m_triangles_grid_order(b: Bencher) {
+    let m = &*M1_GRID;
     b.with_inputs(|| (m.positions.clone(), m.offsets.clone(), m.corners.clone()))
         .bench_values(|(p, o, c)| Topology::new(p, o, c).unwrap());
 }

@@ -440,9 +440,9 @@ fn face_error(f: usize, num_vertices: u32, (s, e): (u32, u32), corners: &[u32]) 
 ///
 /// A counting sort of the (vertex, face) pairs by vertex, in parallel chunks of faces, the
 /// validation fused into the counting pass. Placed directly, each pair goes to its vertex's
-/// cursor: cheap when face order follows vertex order, as in most meshes; but on a mesh whose
-/// faces are shuffled against its vertices, every write lands somewhere in the whole output,
-/// a cache miss. A sample of runs of consecutive faces tells which: where more than one face
+/// cursor: cheap when face order follows vertex order (a grid, a mesh written out in order);
+/// but on a mesh whose faces are shuffled against its vertices, every write lands somewhere
+/// in the whole output, a cache miss. A sample of runs of consecutive faces tells which: where more than one face
 /// in [`MAX_DISORDER`] starts in another bucket of consecutive vertices than the face before,
 /// the pairs are first partitioned by bucket (a few hundred sequential write streams), then
 /// each bucket is sorted within its own small, cached stretch of the output.

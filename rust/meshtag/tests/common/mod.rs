@@ -267,11 +267,18 @@ pub fn uv_sphere(rings: usize, segments: usize, radius: f64) -> Mesh {
     m
 }
 
+/// The benchmarks' grid: `cells`² jittered cells on a gentle height field, faces in grid order
+/// (face order following vertex order: the best case for the topology build's locality).
+pub fn bench_grid(cells: usize, rng: &mut Rng) -> Mesh {
+    jittered_grid(cells, 0.6, rng, |x, y| 0.05 * (x * 0.01).sin() * y)
+}
+
 /// The benchmarks' mesh: a jittered grid of `cells^2 * 2` triangles on a gentle slope, with its
-/// faces shuffled (file order is not spatial order in real meshes).
+/// faces shuffled (face order unrelated to vertex order: the worst case for the topology
+/// build's locality; real meshes lie between, the shared scans nearer this end).
 pub fn shuffled_bench_grid(cells: usize) -> Mesh {
     let mut rng = Rng(42);
-    let grid = jittered_grid(cells, 0.6, &mut rng, |x, y| 0.05 * (x * 0.01).sin() * y);
+    let grid = bench_grid(cells, &mut rng);
     let mut order: Vec<usize> = (0..grid.num_faces()).collect();
     for i in (1..order.len()).rev() {
         order.swap(i, rng.below(i + 1));
