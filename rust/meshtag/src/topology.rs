@@ -535,7 +535,9 @@ fn count_chunks(
 
 /// Placing for an ordered mesh: each chunk counts its faces per vertex, the counts become
 /// per-chunk cursors (the chunks' faces follow each other within a vertex), and each chunk
-/// writes at its cursors. Returns the vertex offsets; writes every slot of `out` once.
+/// writes at its cursors. Counts and cursors sit one place up (vertex `v` at `v + 1`), so that
+/// when the last chunk has written, its cursors are the vertex offsets: no array of offsets to
+/// allocate and fill. Returns the vertex offsets; writes every slot of `out` once.
 fn place_directly<'a>(
     num_vertices: usize,
     chunks: &[(usize, usize)],
@@ -543,19 +545,18 @@ fn place_directly<'a>(
     valid: &(impl Fn(usize) -> bool + Sync),
     out: &mut [MaybeUninit<u32>],
 ) -> Result<Vec<u32>, usize> {
-    let mut cursors = count_chunks(chunks, num_vertices, valid, |f, count| {
+    let mut cursors = count_chunks(chunks, num_vertices + 1, valid, |f, count| {
         for &v in face(f) {
-            count[v as usize] += 1;
+            count[v as usize + 1] += 1;
         }
     })?;
     // Prefix sums over vertices, then chunks within a vertex, in parallel stretches of
     // vertices: each stretch's total first, then each stretch from its start.
-    let mut vertex_offsets = vec![0u32; num_vertices + 1];
     const STRETCH: usize = 1 << 16;
     let totals: Vec<u32> = (0..num_vertices.div_ceil(STRETCH))
         .into_par_iter()
         .map(|k| {
-            let range = k * STRETCH..((k + 1) * STRETCH).min(num_vertices);
+            let range = 1 + k * STRETCH..1 + ((k + 1) * STRETCH).min(num_vertices);
             cursors.iter().map(|c| c[range.clone()].iter().sum::<u32>()).sum()
         })
         .collect();
@@ -570,20 +571,14 @@ fn place_directly<'a>(
     let total: u32 = totals.iter().sum();
     assert_eq!(total as usize, out.len(), "the corners of valid faces");
     let mut per_chunk: Vec<std::slice::ChunksMut<'_, u32>> =
-        cursors.iter_mut().map(|c| c.chunks_mut(STRETCH)).collect();
-    // Per stretch: its start, its offsets, and each chunk's counts there.
-    let stretches: Vec<_> = vertex_offsets[..num_vertices]
-        .chunks_mut(STRETCH)
-        .zip(&starts)
-        .map(|(offsets, &start)| {
-            let counts: Vec<&mut [u32]> =
-                per_chunk.iter_mut().map(|c| c.next().expect("same stretches")).collect();
-            (start, offsets, counts)
-        })
+        cursors.iter_mut().map(|c| c[1..].chunks_mut(STRETCH)).collect();
+    // Per stretch: its start, and each chunk's counts there.
+    let stretches: Vec<(u32, Vec<&mut [u32]>)> = starts
+        .iter()
+        .map(|&start| (start, per_chunk.iter_mut().map(|c| c.next().expect("same stretches")).collect()))
         .collect();
-    stretches.into_par_iter().for_each(|(mut at, offsets, mut counts)| {
-        for (v, offset) in offsets.iter_mut().enumerate() {
-            *offset = at;
+    stretches.into_par_iter().for_each(|(mut at, mut counts)| {
+        for v in 0..counts[0].len() {
             for count in counts.iter_mut() {
                 let n = count[v];
                 count[v] = at;
@@ -591,13 +586,12 @@ fn place_directly<'a>(
             }
         }
     });
-    vertex_offsets[num_vertices] = total;
     let slots = SharedSlots(out.as_mut_ptr().cast());
     chunks.par_iter().zip(cursors.par_iter_mut()).for_each(|(&(s, e), cursor)| {
         let slots = &slots;
         for f in s..e {
             for &v in face(f) {
-                let at = &mut cursor[v as usize];
+                let at = &mut cursor[v as usize + 1];
                 // SAFETY: the cursor ranges of different chunks are disjoint by construction
                 // of the prefix sums above, within `out`, and each slot is written once.
                 unsafe { slots.write(*at as usize, f as u32) };
@@ -605,6 +599,9 @@ fn place_directly<'a>(
             }
         }
     });
+    // The last chunk's cursor of `v` stopped at the end of `v`'s faces: the start of `v + 1`'s.
+    let vertex_offsets = cursors.pop().expect("a chunk");
+    debug_assert_eq!((vertex_offsets[0], vertex_offsets[num_vertices]), (0, total));
     Ok(vertex_offsets)
 }
 
@@ -612,7 +609,9 @@ fn place_directly<'a>(
 /// pairs (the vertex's place in its bucket above `shift` bits of face, see [`Pair`]) into its
 /// own run of each bucket (bucket-major, so a bucket's pairs are contiguous and in face
 /// order); then each bucket counts, offsets and places its pairs within its stretch of `out`.
-/// Returns the vertex offsets; writes every slot of `out` once.
+/// 32-bit pairs are partitioned into `out` itself, each bucket's copied out before it is
+/// placed (no second buffer the size of the mesh to fault in); 64-bit ones into a buffer of
+/// their own. Returns the vertex offsets; writes every slot of `out`.
 fn place_by_buckets<'a, P: Pair>(
     num_vertices: usize,
     chunks: &[(usize, usize)],
@@ -641,60 +640,93 @@ fn place_by_buckets<'a, P: Pair>(
     }
     bucket_start.push(total);
     assert_eq!(total, out.len(), "the corners of valid faces");
-    let mut pairs: Box<[MaybeUninit<P>]> = crate::memory::uninit_slice(total);
-    let low = (1u32 << bits) - 1;
-    let slots = SharedSlots(pairs.as_mut_ptr().cast());
-    chunks.par_iter().zip(run_start.par_iter_mut()).enumerate().for_each(|(c, (&(s, e), at))| {
-        let slots = &slots;
-        for f in s..e {
-            for &v in face(f) {
-                let at = &mut at[(v >> bits) as usize];
-                // SAFETY: chunk `c`'s run of each bucket is its own (the prefix sums above),
-                // within `pairs`, and it holds exactly the chunk's corners in that bucket
-                // (checked below), so each slot is written once.
-                unsafe { slots.write(*at, P::pack(v & low, f as u32, shift)) };
-                *at += 1;
+    let mut partition = |slots: SharedSlots| {
+        let low = (1u32 << bits) - 1;
+        chunks.par_iter().zip(run_start.par_iter_mut()).enumerate().for_each(|(c, (&(s, e), at))| {
+            let slots = &slots;
+            for f in s..e {
+                for &v in face(f) {
+                    let at = &mut at[(v >> bits) as usize];
+                    // SAFETY: chunk `c`'s run of each bucket is its own (the prefix sums
+                    // above), within the buffer of `total` pairs, and it holds exactly the
+                    // chunk's corners in that bucket (checked below): each slot is written once.
+                    unsafe { slots.write(*at, P::pack(v & low, f as u32, shift)) };
+                    *at += 1;
+                }
             }
-        }
-        let ends = (0..buckets).map(|b| {
-            if c + 1 < counts.len() {
-                run_start_of(&counts, b, c + 1, &bucket_start)
-            } else {
-                bucket_start[b + 1]
-            }
+            let ends = (0..buckets).map(|b| {
+                if c + 1 < counts.len() {
+                    run_start_of(&counts, b, c + 1, &bucket_start)
+                } else {
+                    bucket_start[b + 1]
+                }
+            });
+            assert!(at.iter().copied().eq(ends), "a chunk wrote as many pairs as it counted");
         });
-        assert!(at.iter().copied().eq(ends), "a chunk wrote as many pairs as it counted");
-    });
-    // SAFETY: the runs tile `pairs`, and each chunk filled its runs (checked above).
-    let pairs = unsafe { pairs.assume_init() };
+    };
     let mut vertex_offsets = vec![0u32; num_vertices + 1];
-    let mut pieces = Vec::with_capacity(buckets);
-    let mut rest = out;
-    for b in 0..buckets {
-        let (piece, tail) = std::mem::take(&mut rest).split_at_mut(bucket_start[b + 1] - bucket_start[b]);
-        pieces.push((&pairs[bucket_start[b]..bucket_start[b + 1]], piece));
-        rest = tail;
+    let offsets = vertex_offsets[..num_vertices].par_chunks_mut(1 << bits);
+    if std::mem::size_of::<P>() == std::mem::size_of::<u32>() {
+        partition(SharedSlots(out.as_mut_ptr().cast()));
+        // SAFETY: the runs tile `out`, and each chunk filled its runs (checked above).
+        let out: &mut [u32] = unsafe { &mut *(std::ptr::from_mut(out) as *mut [u32]) };
+        let pieces = split_by(out, &bucket_start);
+        offsets.zip(pieces).enumerate().for_each(|(b, (offsets, piece))| {
+            let pairs: Vec<P> = piece.iter().map(|&p| P::from_u32(p)).collect();
+            place_bucket(&pairs, shift, bucket_start[b] as u32, offsets, |slot, f| piece[slot] = f);
+        });
+    } else {
+        let mut pairs: Box<[MaybeUninit<P>]> = crate::memory::uninit_slice(total);
+        partition(SharedSlots(pairs.as_mut_ptr().cast()));
+        // SAFETY: the runs tile `pairs`, and each chunk filled its runs (checked above).
+        let pairs = unsafe { pairs.assume_init() };
+        let pieces = split_by(out, &bucket_start);
+        offsets.zip(pieces).enumerate().for_each(|(b, (offsets, piece))| {
+            let pairs = &pairs[bucket_start[b]..bucket_start[b + 1]];
+            place_bucket(pairs, shift, bucket_start[b] as u32, offsets, |slot, f| {
+                piece[slot].write(f);
+            });
+        });
     }
-    vertex_offsets[..num_vertices].par_chunks_mut(1 << bits).zip(pieces).enumerate().for_each(
-        |(b, (offsets, (pairs, out)))| {
-            let mut at = vec![0u32; offsets.len()];
-            for &p in pairs {
-                at[p.place(shift)] += 1;
-            }
-            let mut sum = 0u32;
-            for (o, a) in offsets.iter_mut().zip(at.iter_mut()) {
-                *o = bucket_start[b] as u32 + sum;
-                (*a, sum) = (sum, sum + *a);
-            }
-            for &p in pairs {
-                let slot = &mut at[p.place(shift)];
-                out[*slot as usize].write(p.face(shift));
-                *slot += 1;
-            }
-        },
-    );
     vertex_offsets[num_vertices] = total as u32;
     Ok(vertex_offsets)
+}
+
+/// `items` cut at `bounds` (ascending, from 0 to `items.len()`), for a parallel walk.
+fn split_by<'s, T: Send>(mut items: &'s mut [T], bounds: &[usize]) -> rayon::vec::IntoIter<&'s mut [T]> {
+    let mut pieces = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (piece, rest) = std::mem::take(&mut items).split_at_mut(w[1] - w[0]);
+        pieces.push(piece);
+        items = rest;
+    }
+    pieces.into_par_iter()
+}
+
+/// One bucket of [`place_by_buckets`]: counts its vertices' pairs, writes their offsets (from
+/// `start`, the bucket's first slot), and `put`s each pair's face at its slot in the bucket,
+/// in pair order (face order within a vertex).
+fn place_bucket<P: Pair>(
+    pairs: &[P],
+    shift: u32,
+    start: u32,
+    offsets: &mut [u32],
+    mut put: impl FnMut(usize, u32),
+) {
+    let mut at = vec![0u32; offsets.len()];
+    for &p in pairs {
+        at[p.place(shift)] += 1;
+    }
+    let mut sum = 0u32;
+    for (o, a) in offsets.iter_mut().zip(at.iter_mut()) {
+        *o = start + sum;
+        (*a, sum) = (sum, sum + *a);
+    }
+    for &p in pairs {
+        let slot = &mut at[p.place(shift)];
+        put(*slot as usize, p.face(shift));
+        *slot += 1;
+    }
 }
 
 /// Where chunk `c`'s run of bucket `b` starts.
@@ -718,6 +750,8 @@ fn force_wide_pairs() -> bool {
 /// (shift 32): half the memory to write and read back when they fit.
 trait Pair: Copy + Send + Sync {
     fn pack(place: u32, face: u32, shift: u32) -> Self;
+    /// The pair stored in a `u32` slot (only `u32` pairs are).
+    fn from_u32(stored: u32) -> Self;
     fn place(self, shift: u32) -> usize;
     fn face(self, shift: u32) -> u32;
 }
@@ -726,6 +760,10 @@ impl Pair for u32 {
     #[inline]
     fn pack(place: u32, face: u32, shift: u32) -> Self {
         place << shift | face
+    }
+    #[inline]
+    fn from_u32(stored: u32) -> Self {
+        stored
     }
     #[inline]
     fn place(self, shift: u32) -> usize {
@@ -741,6 +779,9 @@ impl Pair for u64 {
     #[inline]
     fn pack(place: u32, face: u32, _: u32) -> Self {
         u64::from(place) << 32 | u64::from(face)
+    }
+    fn from_u32(_: u32) -> Self {
+        unreachable!("u64 pairs have a buffer of their own")
     }
     #[inline]
     fn place(self, _: u32) -> usize {
