@@ -73,16 +73,12 @@ impl Topology {
 
     /// Same as [`Topology::new`] for a triangle mesh given as `(a, b, c)` rows.
     pub fn from_triangles(positions: Vec<DVec3>, triangles: &[[u32; 3]]) -> Result<Self, MeshError> {
-        validate_positions(&positions)?;
-        if triangles.is_empty() {
-            return Err(MeshError::Empty { what: "faces" });
-        }
         if u32::try_from(triangles.len().saturating_mul(3)).is_err() {
-            return Err(MeshError::TooLarge { what: "face corners" });
+            return Err(MeshError::TooLarge { what: "face corners" }); // before copying them
         }
         let mut corners = crate::memory::vec_with_capacity(3 * triangles.len());
         corners.par_extend(triangles.as_flattened().par_iter().copied());
-        Topology::triangles(positions, corners)
+        Topology::from_triangle_corners(positions, corners)
     }
 
     /// Same as [`Topology::from_triangles`], the corners flat (three per face) and kept
@@ -104,7 +100,8 @@ impl Topology {
         Topology::triangles(positions, corners)
     }
 
-    /// A triangle mesh, three `corners` per face; the positions are validated.
+    /// A triangle mesh, three `corners` per face (a multiple of 3, fewer than 2^32); the
+    /// positions are validated.
     fn triangles(positions: Vec<DVec3>, corners: Vec<u32>) -> Result<Self, MeshError> {
         let num_faces = corners.len() / 3;
         let nv = positions.len() as u32;
@@ -442,10 +439,11 @@ fn face_error(f: usize, num_vertices: u32, (s, e): (u32, u32), corners: &[u32]) 
 /// validation fused into the counting pass. Placed directly, each pair goes to its vertex's
 /// cursor: cheap when face order follows vertex order (a grid, a mesh written out in order);
 /// but on a mesh whose faces are shuffled against its vertices, every write lands somewhere
-/// in the whole output, a cache miss. A sample of runs of consecutive faces tells which: where more than one face
-/// in [`MAX_DISORDER`] starts in another bucket of consecutive vertices than the face before,
-/// the pairs are first partitioned by bucket (a few hundred sequential write streams), then
-/// each bucket is sorted within its own small, cached stretch of the output.
+/// in the whole output, a cache miss. A sample of runs of consecutive faces tells which:
+/// where more than one face in [`MAX_DISORDER`] starts in another bucket of consecutive
+/// vertices than the face before, the pairs are first partitioned by bucket (a few hundred
+/// sequential write streams), then each bucket is sorted within its own small, cached stretch
+/// of the output.
 fn build_vertex_faces<'a>(
     num_vertices: usize,
     num_faces: usize,
