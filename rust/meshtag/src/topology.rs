@@ -877,8 +877,11 @@ mod tests {
         // faces in grid order (placed directly) and shuffled (partitioned by bucket first).
         let n = 300u32;
         let id = |i: u32, j: u32| j * (n + 1) + i;
-        let positions: Vec<DVec3> =
-            (0..=n).flat_map(|j| (0..=n).map(move |i| DVec3::new(f64::from(i), f64::from(j), 0.0))).collect();
+        // 3,000 vertices past the grid's belong to no face: whole buckets with no pairs.
+        let positions: Vec<DVec3> = (0..=n)
+            .flat_map(|j| (0..=n).map(move |i| DVec3::new(f64::from(i), f64::from(j), 0.0)))
+            .chain((0..3000).map(|k| DVec3::new(-1.0, f64::from(k), 0.0)))
+            .collect();
         let mut faces: Vec<Vec<u32>> = Vec::new();
         for j in 0..n {
             let mut i = 0;
