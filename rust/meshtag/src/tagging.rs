@@ -50,6 +50,14 @@ struct Candidate {
     dist: f64,
 }
 
+/// A patch face's bounds and centroid in the chart (fixed once its corners are charted).
+#[derive(Debug, Clone, Copy)]
+struct FaceChart {
+    lo: DVec2,
+    hi: DVec2,
+    centroid: DVec2,
+}
+
 struct Tagger<'a> {
     topo: &'a Topology,
     opts: TagOptions,
@@ -58,6 +66,8 @@ struct Tagger<'a> {
     chart: Chart,
     /// Level per local face, -1 while untagged.
     level: Vec<i32>,
+    /// Per local face: its bounds and centroid in the chart, read by every level's scan.
+    face_chart: Vec<FaceChart>,
     /// The patch faces with no level yet, in increasing local order.
     untagged: Vec<u32>,
     /// Per local vertex: on the patch's outer frontier or on a mesh border (cached).
@@ -96,6 +106,7 @@ impl<'a> Tagger<'a> {
             patch,
             chart,
             level,
+            face_chart: Vec::with_capacity(faces),
             untagged: Vec::with_capacity(faces),
             outer_vertex: Vec::with_capacity(verts),
             visit: Vec::with_capacity(faces),
@@ -111,6 +122,7 @@ impl<'a> Tagger<'a> {
             stats: TagStats::default(),
         };
         t.open.extend(0..t.patch.verts.len() as u32);
+        t.chart_new_faces();
         t.open_seen = t.patch.verts.len();
         t.init_seed_box();
         t
@@ -284,6 +296,7 @@ impl<'a> Tagger<'a> {
             // Grow only where the box is not covered yet: the patch hugs the box.
             let first = self.patch.grow(self.topo, |lv| judged[lv as usize] == 1);
             self.chart.extend(self.topo, &self.patch, first);
+            self.chart_new_faces();
             self.open.extend(self.open_seen as u32..self.patch.verts.len() as u32);
             self.open_seen = self.patch.verts.len();
             self.untagged.extend(self.level.len() as u32..self.patch.faces.len() as u32);
@@ -305,8 +318,21 @@ impl<'a> Tagger<'a> {
     }
 
     fn centroid(&self, lf: usize) -> DVec2 {
-        let cs = self.patch.face_corners(lf);
-        cs.iter().map(|&lv| self.chart.uv[lv as usize]).sum::<DVec2>() / cs.len() as f64
+        self.face_chart[lf].centroid
+    }
+
+    /// [`FaceChart`]s of the patch faces added since the last call (their corners are charted).
+    fn chart_new_faces(&mut self) {
+        for lf in self.face_chart.len()..self.patch.faces.len() {
+            let cs = self.patch.face_corners(lf);
+            let (mut lo, mut hi) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN));
+            for &lv in cs {
+                let p = self.chart.uv[lv as usize];
+                (lo, hi) = (lo.min(p), hi.max(p));
+            }
+            let centroid = cs.iter().map(|&lv| self.chart.uv[lv as usize]).sum::<DVec2>() / cs.len() as f64;
+            self.face_chart.push(FaceChart { lo, hi, centroid });
+        }
     }
 
     fn in_region(&self, g: u32) -> bool {
@@ -327,16 +353,11 @@ impl<'a> Tagger<'a> {
             if !robust && self.patch.ring[lf] < i {
                 continue;
             }
-            let corners = self.patch.face_corners(lf);
-            let (mut flo, mut fhi) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN));
-            for &lv in corners {
-                let p = self.chart.uv[lv as usize];
-                (flo, fhi) = (flo.min(p), fhi.max(p));
-            }
+            let FaceChart { lo: flo, hi: fhi, centroid: c } = self.face_chart[lf];
             if fhi.x < lo.x || fhi.y < lo.y || flo.x > hi.x || flo.y > hi.y || !self.usable_face(lf) {
                 continue;
             }
-            let c = self.centroid(lf);
+            let corners = self.patch.face_corners(lf);
             let sub_box = if let Some(d) = ring.sub_box(c) {
                 Some(Some(d))
             } else if robust && ring.inner.contains(c, self.tol) {
