@@ -183,24 +183,31 @@ impl<'t> Patch<'t> {
 
     /// [`Patch::link`] of the three edges of the new triangle `lf`, from one scan of `a`'s fan
     /// (edges `a - b` and `c - a`) and one of `b`'s (`b - c`): a triangle holding both ends of
-    /// an edge has it.
+    /// an edge has it. A corner with no other patch face (new to the patch, mostly) has no
+    /// mate across its edges: those are not looked for.
     fn link_triangle(&mut self, lf: u32, [a, b, c]: [u32; 3]) {
+        let shared = |x: u32| self.fans[x as usize].len > 1;
+        let (sa, sb, sc) = (shared(a), shared(b), shared(c));
         // Per edge: how many patch faces are across, and the last one.
         let (mut count, mut mate) = ([0u32; 3], [OPEN; 3]);
-        for &g in self.vertex_faces(a) {
-            if g != lf {
-                let cs = self.face_corners(g as usize);
-                if cs.contains(&b) {
-                    (count[0], mate[0]) = (count[0] + 1, g);
-                }
-                if cs.contains(&c) {
-                    (count[2], mate[2]) = (count[2] + 1, g);
+        if sa && (sb || sc) {
+            for &g in self.vertex_faces(a) {
+                if g != lf {
+                    let cs = self.face_corners(g as usize);
+                    if sb && cs.contains(&b) {
+                        (count[0], mate[0]) = (count[0] + 1, g);
+                    }
+                    if sc && cs.contains(&c) {
+                        (count[2], mate[2]) = (count[2] + 1, g);
+                    }
                 }
             }
         }
-        for &g in self.vertex_faces(b) {
-            if g != lf && self.face_corners(g as usize).contains(&c) {
-                (count[1], mate[1]) = (count[1] + 1, g);
+        if sb && sc {
+            for &g in self.vertex_faces(b) {
+                if g != lf && self.face_corners(g as usize).contains(&c) {
+                    (count[1], mate[1]) = (count[1] + 1, g);
+                }
             }
         }
         let ends = [(a, b), (b, c), (c, a)];
