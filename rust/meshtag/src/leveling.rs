@@ -584,17 +584,22 @@ pub(crate) fn snap_anchors(
     usable: impl Fn(usize) -> bool,
     tol: f64,
 ) -> ([Option<u32>; 4], Quad) {
+    // The vertices near each corner, in one pass over `open` (they depend on the candidate
+    // corners only, not on the corners chosen before).
+    let mut nears: [Vec<(f64, usize)>; 4] = Default::default();
+    for u in open.iter().map(|&u| u as usize).filter(|&u| usable(u)) {
+        let x = chart.uv[u];
+        let mut outside = None; // of `prev`, asked at most once
+        for d in 0..4 {
+            let dist = x.distance(cand.0[d]);
+            if dist <= radius[d] && *outside.get_or_insert_with(|| !prev.contains(x, tol)) {
+                nears[d].push((dist, u));
+            }
+        }
+    }
     let mut quad = *cand;
     let mut chosen = [None; 4];
-    for d in 0..4 {
-        let target = cand.0[d];
-        let mut near: Vec<(f64, usize)> = open
-            .iter()
-            .map(|&u| u as usize)
-            .filter(|&u| usable(u))
-            .map(|u| (chart.uv[u].distance(target), u))
-            .filter(|&(dist, u)| dist <= radius[d] && !prev.contains(chart.uv[u], tol))
-            .collect();
+    for (d, mut near) in nears.into_iter().enumerate() {
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for (_, u) in near {
             let mut corners = quad.0;
