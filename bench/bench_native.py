@@ -62,10 +62,14 @@ def median_time(fn, repeats: int) -> float:
 
 def median_times_in_turn(fns: dict[str, object], repeats: int) -> dict[str, float]:
     """Median time of each function, the functions timed in turn, repeat by repeat (a change of
-    the machine's speed hits them alike)."""
+    the machine's speed hits them alike), the order rotated at each repeat: a call that follows
+    another gets the memory that one freed, already mapped, where the first in line pays the
+    kernel for fresh pages; rotating gives every function every place in line."""
     times: dict[str, list[float]] = {name: [] for name in fns}
-    for _ in range(repeats):
-        for name, fn in fns.items():
+    names = list(fns)
+    for r in range(repeats):
+        for name in names[r % len(names) :] + names[: r % len(names)]:
+            fn = fns[name]
             start = time.perf_counter()
             result = fn()
             times[name].append(time.perf_counter() - start)
