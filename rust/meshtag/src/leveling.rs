@@ -25,8 +25,10 @@ pub(crate) struct Fan {
 
 /// The faces visited by ML, with local indices for faces and vertices. Everything here is
 /// O(patch): the patch grows one initial ring at a time and never touches the rest of the mesh.
-/// Global -> local lookups go through index arrays borrowed from the topology's scratch pool;
-/// only the entries the patch set are reset when it is dropped. Adjacency inside the patch
+/// Global -> local vertex lookups go through an index array borrowed from the topology's
+/// scratch pool; only the entries the patch set are reset when it is dropped. Faces need no
+/// such array (on a large mesh its reads would be cache misses): whether a mesh face round a
+/// patch vertex is in the patch is read off the vertex's fan. Adjacency inside the patch
 /// (vertex fans, edge mates) is kept in local arrays as faces arrive, so the hot paths read
 /// the mesh once per face and vertex instead of once per question.
 #[derive(Debug)]
@@ -67,9 +69,6 @@ pub(crate) struct Patch<'t> {
 
 impl Drop for Patch<'_> {
     fn drop(&mut self) {
-        for &f in &self.faces {
-            self.scratch.faces[f as usize] = ABSENT;
-        }
         for &v in &self.verts {
             self.scratch.verts[v as usize] = ABSENT;
         }
@@ -135,7 +134,6 @@ impl<'t> Patch<'t> {
 
     fn add_face(&mut self, topo: &Topology, f: u32, ring: u32) {
         let local = self.faces.len() as u32;
-        self.scratch.faces[f as usize] = local;
         self.faces.push(f);
         self.ring.push(ring);
         self.rings = self.rings.max(ring);
@@ -283,11 +281,11 @@ impl<'t> Patch<'t> {
         }
     }
 
-    /// Local id of global face `f`, if it is in the patch.
-    #[inline]
+    /// Local id of global face `f`, if it is in the patch: looked for in the fan of its first
+    /// corner. O(degree).
     pub fn local_face(&self, f: u32) -> Option<u32> {
-        let l = self.scratch.faces[f as usize];
-        (l != ABSENT).then_some(l)
+        let lv = self.local_vertex(self.topo.face(f)[0])?;
+        self.vertex_faces(lv).iter().copied().find(|&g| self.faces[g as usize] == f)
     }
 
     /// Local id of global vertex `v`, if it is in the patch.
@@ -373,8 +371,16 @@ impl<'t> Patch<'t> {
                 self.offer(lv, stamp, &mut next);
                 continue;
             }
-            for &f in topo.vertex_faces(self.verts[lv as usize]) {
-                if self.scratch.faces[f as usize] == ABSENT {
+            // The mesh's fan of the vertex and the patch's are both in increasing global
+            // order, the patch's a part of the mesh's: a face of the first that is not the
+            // next of the second is outside the patch. Adding it puts it there, next: with
+            // every face before it in the patch by then, the k-th face of the mesh's fan is
+            // the k-th of the patch's, or outside.
+            for (k, &f) in topo.vertex_faces(self.verts[lv as usize]).iter().enumerate() {
+                let Fan { start, len, .. } = self.fans[lv as usize];
+                let k = k as u32;
+                let inside = k < len && self.faces[self.fan[(start + k) as usize] as usize] == f;
+                if !inside {
                     let ring = 1 + topo
                         .face(f)
                         .iter()

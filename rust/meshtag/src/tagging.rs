@@ -810,7 +810,7 @@ mod tests {
         }
         assert_eq!(topo.tag(140, 3, &TagOptions::default()).unwrap(), first);
         let scratch = topo.take_scratch();
-        assert!(scratch.faces.iter().chain(&scratch.verts).all(|&x| x == ABSENT));
+        assert!(scratch.verts.iter().all(|&x| x == ABSENT));
     }
 
     #[test]

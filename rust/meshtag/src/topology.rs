@@ -278,12 +278,12 @@ const MIN_CHUNK: usize = 1 << 15;
 /// "No local index" in a [`Scratch`] array.
 pub(crate) const ABSENT: u32 = u32::MAX;
 
-/// Global -> local index arrays for one tag (one entry per face and per vertex, all
-/// [`ABSENT`] between tags). A tag sets and resets only the entries of its patch, so after the
-/// first tag (which allocates them, O(n) once) a tag stays O(region).
+/// The global -> local vertex index array for one tag (one entry per vertex, all [`ABSENT`]
+/// between tags). A tag sets and resets only the entries of its patch, so after the first tag
+/// (which allocates it, O(n) once) a tag stays O(region). Faces need none: a patch face is
+/// found in its corners' fans.
 #[derive(Debug, Default)]
 pub(crate) struct Scratch {
-    pub faces: Vec<u32>,
     pub verts: Vec<u32>,
     /// The last patch's arrays, emptied, kept for their capacity: a tag of the same size as
     /// the last one allocates and copies nothing while its patch grows.
@@ -322,7 +322,6 @@ impl Topology {
     pub(crate) fn take_scratch(&self) -> Scratch {
         let kept = self.scratch.0.lock().unwrap_or_else(|e| e.into_inner()).pop();
         kept.unwrap_or_else(|| Scratch {
-            faces: vec![ABSENT; self.num_faces()],
             verts: vec![ABSENT; self.num_vertices()],
             patch: PatchBuffers::default(),
         })
@@ -330,7 +329,7 @@ impl Topology {
 
     /// Returns scratch arrays (all entries [`ABSENT`] again) for the next tag.
     pub(crate) fn give_scratch(&self, scratch: Scratch) {
-        if scratch.faces.len() == self.num_faces() && scratch.verts.len() == self.num_vertices() {
+        if scratch.verts.len() == self.num_vertices() {
             self.scratch.0.lock().unwrap_or_else(|e| e.into_inner()).push(scratch);
         }
     }
