@@ -146,7 +146,7 @@ impl Chart {
                 let (a, b) = (corners[j], corners[crate::topology::next(j, k)]);
                 for (s, t) in [(a, b), (b, a)] {
                     if self.settled[s as usize] && !self.settled[t as usize] {
-                        self.push(s, t);
+                        self.push(topo, patch, s, t);
                     }
                 }
             }
@@ -165,7 +165,7 @@ impl Chart {
             self.settle(topo, patch, w, parent as usize, dist, &neighbors);
             for &x in &neighbors {
                 if !self.settled[x as usize] {
-                    self.push(vertex, x);
+                    self.push(topo, patch, vertex, x);
                 }
             }
         }
@@ -174,10 +174,14 @@ impl Chart {
 
     /// Offers `to` a path through settled `from`; queued only if shorter than its best so far
     /// (`dist` holds tentative distances of unsettled vertices).
-    fn push(&mut self, from: u32, to: u32) {
+    fn push(&mut self, topo: &Topology, patch: &Patch, from: u32, to: u32) {
         let len = self.pos[from as usize].distance(self.pos[to as usize]);
         let dist = self.dist[from as usize] + len;
         if dist < self.dist[to as usize] {
+            if self.dist[to as usize] == f64::INFINITY {
+                // First offer: its settling will read the faces round it (its normal).
+                topo.prefetch_fan(patch.verts[to as usize]);
+            }
             self.dist[to as usize] = dist;
             self.heap.push(Entry::new(dist, to, from));
         }
