@@ -7,7 +7,8 @@
    also validates the mesh (index range, repeated vertices, finite positions); numpy does not.
 2. `topo.tag(face, L)` for L = 8, 16, 32 on a ~100k-face and a ~1M-face mesh of the same kind,
    seeds near the middle, the two meshes timed in turn seed by seed, in several passes; the
-   ratio 1M / 100k shows whether a tag costs O(region), not O(n).
+   ratio 1M / 100k shows whether a tag costs O(region), not O(n). Warm (a seed tagged once
+   before it is timed) and first (each seed's first tag at the level: colder caches).
 
 Medians over repeats (and over seeds for tags). Prints markdown tables.
 
@@ -155,15 +156,23 @@ def main() -> None:
     # Each seed is timed in several passes spread over the run (this machine's speed moves by
     # a third within a minute): the median over passes and seeds spans those swings.
     pass_medians: dict[tuple[str, int], list[float]] = {}
+    # The first tag of each seed at a level, in the first pass: the region's mesh data is not
+    # in the caches yet (as for a batch wound in a fresh place), unless a neighbouring seed's
+    # region brought part of it in.
+    firsts: dict[tuple[str, int], float] = {}
     for level in levels:
+        first: dict[str, list[float]] = {name: [] for name in meshes}
         times: dict[str, list[float]] = {name: [] for name in meshes}
         sizes: dict[str, list[int]] = {name: [] for name in meshes}
-        for _ in range(args.passes):
+        for p in range(args.passes):
             this_pass: dict[str, list[float]] = {name: [] for name in meshes}
             for k in range(args.seeds):
                 for name, (topology, seeds) in prepared.items():
                     f = seeds[k]
+                    start = time.perf_counter()
                     sizes[name].append(len(topology.tag(f, level).faces))  # also warms the caches
+                    if p == 0:
+                        first[name].append(time.perf_counter() - start)
                     t = median_time(lambda f=f, lv=level, t=topology: t.tag(f, lv), 3)
                     this_pass[name].append(t)
                     times[name].append(t)
@@ -174,18 +183,26 @@ def main() -> None:
         for name in meshes:
             results[name, level] = statistics.median(times[name])
             regions[name, level] = statistics.median(sizes[name])
+            firsts[name, level] = statistics.median(first[name])
     f100k = 2 * n_small * n_small
     f1m = 2 * n_big * n_big
     print(
         f"## `topo.tag(face, L)`: {f100k:,} vs {f1m:,} faces "
         f"(median over {args.seeds} seeds near the middle x {args.passes} passes, "
-        "each the median of 3)\n"
+        "each the median of 3; and the first tag of each seed at the level, first pass)\n"
     )
-    print("| L | region faces | 100k: ms | 1M: ms | 1M / 100k |")
-    print("|---:|---:|---:|---:|---:|")
+    print(
+        "| L | region faces | 100k: ms | 1M: ms | 1M / 100k "
+        "| first tag 100k: ms | 1M: ms | 1M / 100k |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     for level in levels:
         a, b = results["100k", level], results["1M", level]
-        print(f"| {level} | {regions['1M', level]:,.0f} | {ms(a)} | {ms(b)} | {b / a:.2f} |")
+        c, d = firsts["100k", level], firsts["1M", level]
+        print(
+            f"| {level} | {regions['1M', level]:,.0f} | {ms(a)} | {ms(b)} | {b / a:.2f} "
+            f"| {ms(c)} | {ms(d)} | {d / c:.2f} |"
+        )
     print("\nMedian of each pass, ms (the spread is the machine's, not the seeds'):\n")
     for level in levels:
         for name in meshes:
