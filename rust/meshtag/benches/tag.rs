@@ -53,25 +53,7 @@ fn topology_1m_triangles_grid_order(b: Bencher) {
 #[divan::bench(sample_count = 15)]
 fn csr_serial_counting_sort_1m(b: Bencher) {
     let m = &*M1;
-    b.bench(|| {
-        let nv = m.positions.len();
-        let mut offsets = vec![0u32; nv + 1];
-        for &v in &m.corners {
-            offsets[v as usize + 1] += 1;
-        }
-        for v in 0..nv {
-            offsets[v + 1] += offsets[v];
-        }
-        let mut cursor = offsets.clone();
-        let mut faces = vec![0u32; m.corners.len()];
-        for f in 0..m.num_faces() {
-            for &v in m.face(f) {
-                faces[cursor[v as usize] as usize] = f as u32;
-                cursor[v as usize] += 1;
-            }
-        }
-        (offsets, faces)
-    });
+    b.bench(|| common::serial_counting_sort(m));
 }
 
 fn bench_tag(b: Bencher, t: &(Topology, Vec<u32>), levels: u32) {

@@ -33,24 +33,9 @@ fn main() {
             std::hint::black_box(&topo);
             drop(topo);
             let start = Instant::now();
-            let nv = mesh.positions.len();
-            let mut offsets = vec![0u32; nv + 1];
-            for &v in &mesh.corners {
-                offsets[v as usize + 1] += 1;
-            }
-            for v in 0..nv {
-                offsets[v + 1] += offsets[v];
-            }
-            let mut cursor = offsets.clone();
-            let mut faces = vec![0u32; mesh.corners.len()];
-            for (f, tri) in triangles.iter().enumerate() {
-                for &v in tri {
-                    faces[cursor[v as usize] as usize] = f as u32;
-                    cursor[v as usize] += 1;
-                }
-            }
-            std::hint::black_box((&offsets, &faces));
+            let csr = std::hint::black_box(common::serial_counting_sort(&mesh));
             serial.push(start.elapsed().as_secs_f64() * 1e3);
+            drop(csr);
         }
         println!(
             "{cells}x{cells} cells, {order}: from_triangles {:.1} ms, serial counting sort {:.1} ms",

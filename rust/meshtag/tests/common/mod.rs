@@ -267,6 +267,28 @@ pub fn uv_sphere(rings: usize, segments: usize, radius: f64) -> Mesh {
     m
 }
 
+/// The vertex -> face CSR `(offsets, faces)` of `mesh` by a plain serial counting sort, no
+/// validation: the benchmarks' baseline for the topology build.
+pub fn serial_counting_sort(mesh: &Mesh) -> (Vec<u32>, Vec<u32>) {
+    let nv = mesh.positions.len();
+    let mut offsets = vec![0u32; nv + 1];
+    for &v in &mesh.corners {
+        offsets[v as usize + 1] += 1;
+    }
+    for v in 0..nv {
+        offsets[v + 1] += offsets[v];
+    }
+    let mut cursor = offsets.clone();
+    let mut faces = vec![0u32; mesh.corners.len()];
+    for f in 0..mesh.num_faces() {
+        for &v in mesh.face(f) {
+            faces[cursor[v as usize] as usize] = f as u32;
+            cursor[v as usize] += 1;
+        }
+    }
+    (offsets, faces)
+}
+
 /// The benchmarks' grid: `cells`² jittered cells on a gentle height field, faces in grid order
 /// (face order following vertex order: the best case for the topology build's locality).
 pub fn bench_grid(cells: usize, rng: &mut Rng) -> Mesh {
