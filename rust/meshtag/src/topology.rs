@@ -640,8 +640,9 @@ fn place_by_buckets<'a, P: Pair>(
             count[(v >> bits) as usize] += 1;
         }
     })?;
-    // Where each chunk's run of each bucket starts, and where each bucket starts.
+    // Where each chunk's run of each bucket starts and ends, and where each bucket starts.
     let mut run_start = vec![vec![0usize; buckets]; chunks.len()];
+    let mut run_end = run_start.clone();
     let mut bucket_start = Vec::with_capacity(buckets + 1);
     let mut total = 0;
     for b in 0..buckets {
@@ -649,6 +650,7 @@ fn place_by_buckets<'a, P: Pair>(
         for (c, count) in counts.iter().enumerate() {
             run_start[c][b] = total;
             total += count[b] as usize;
+            run_end[c][b] = total;
         }
     }
     bucket_start.push(total);
@@ -667,14 +669,7 @@ fn place_by_buckets<'a, P: Pair>(
                     *at += 1;
                 }
             }
-            let ends = (0..buckets).map(|b| {
-                if c + 1 < counts.len() {
-                    run_start_of(&counts, b, c + 1, &bucket_start)
-                } else {
-                    bucket_start[b + 1]
-                }
-            });
-            assert!(at.iter().copied().eq(ends), "a chunk wrote as many pairs as it counted");
+            assert_eq!(*at, run_end[c], "a chunk wrote as many pairs as it counted");
         });
     };
     let mut vertex_offsets = vec![0u32; num_vertices + 1];
@@ -740,11 +735,6 @@ fn place_bucket<P: Pair>(
         put(*slot as usize, p.face(shift));
         *slot += 1;
     }
-}
-
-/// Where chunk `c`'s run of bucket `b` starts.
-fn run_start_of(counts: &[Vec<u32>], b: usize, c: usize, bucket_start: &[usize]) -> usize {
-    bucket_start[b] + counts[..c].iter().map(|count| count[b] as usize).sum::<usize>()
 }
 
 /// Whether the bucketed placing uses `u64` pairs even where `u32` ones fit (tests of the wide
