@@ -325,13 +325,12 @@ impl<'a> Tagger<'a> {
     fn chart_new_faces(&mut self) {
         for lf in self.face_chart.len()..self.patch.faces.len() {
             let cs = self.patch.face_corners(lf);
-            let (mut lo, mut hi) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN));
+            let (mut lo, mut hi, mut sum) = (DVec2::splat(f64::MAX), DVec2::splat(f64::MIN), DVec2::ZERO);
             for &lv in cs {
                 let p = self.chart.uv[lv as usize];
-                (lo, hi) = (lo.min(p), hi.max(p));
+                (lo, hi, sum) = (lo.min(p), hi.max(p), sum + p);
             }
-            let centroid = cs.iter().map(|&lv| self.chart.uv[lv as usize]).sum::<DVec2>() / cs.len() as f64;
-            self.face_chart.push(FaceChart { lo, hi, centroid });
+            self.face_chart.push(FaceChart { lo, hi, centroid: sum / cs.len() as f64 });
         }
     }
 
