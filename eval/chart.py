@@ -39,6 +39,8 @@ from scipy.sparse.csgraph import dijkstra
 
 import meshtag
 
+from .lscm import free_lscm
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
@@ -151,7 +153,8 @@ def evaluate(name, arrays, seeds: int, rng: np.random.Generator) -> dict:
     e = np.linalg.norm(P[tris[:, 0]] - P[tris[:, 1]], axis=1)
     h = float(np.median(e[e > 0]))
     rows = {
-        k: [] for k in ("chord", "path", "geo", "angle", "area", "order", "sigma", "flips", "ms")
+        k: []
+        for k in ("chord", "path", "geo", "angle", "area", "order", "sigma", "floor", "flips", "ms")
     }
     faces = rng.choice(topo.num_faces, size=seeds * 3, replace=False)
     used = 0
@@ -281,6 +284,8 @@ def evaluate(name, arrays, seeds: int, rng: np.random.Generator) -> dict:
             at += k
         sig, flips = sigma_ratio(P[verts], np.asarray(tag.vertex_uv, np.float64), np.asarray(lt))
         rows["sigma"].append(sig)
+        lt = np.asarray(lt)
+        rows["floor"].append(sigma_ratio(P[verts], free_lscm(P[verts], lt), lt)[0])
         rows["flips"].append(flips)
     return rows
 
@@ -310,6 +315,7 @@ def summary(name, rows) -> str:
         area_text,
         str(int(np.sum(rows["order"]))),
         f"{q('sigma', 50)} / {q('sigma', 95)}",
+        f"{q('floor', 50)} / {q('floor', 95)}",
         str(int(np.sum(rows["flips"]))),
         f"{q('ms', 50, '{:.2f}')} / {q('ms', 95, '{:.2f}')}",
     ]
@@ -320,9 +326,10 @@ HEADER = (
     "| mesh | tags | min radius / chord | max radius / edge path"
     " | p95 geodesic error: median / worst tag"
     " | p95 angle error vs Vector Heat (deg): median / worst | region / box area"
-    " | order faults (levels 1–4) | UV sigma1/sigma2: median / p95 | flipped UV faces"
+    " | order faults (levels 1–4) | UV sigma1/sigma2: median / p95"
+    " | free LSCM sigma1/sigma2 (the floor): median / p95 | flipped UV faces"
     " | tag ms: median / p95 |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 

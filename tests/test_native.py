@@ -192,6 +192,8 @@ def test_tag_contract(grid30):
         "safety_net_faces",
         "deferred",
         "swallowed_component",
+        "uv_conformal",
+        "uv_square",
         "uv_flipped",
         "uv_moved",
         "uv_global",

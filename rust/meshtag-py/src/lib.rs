@@ -797,6 +797,8 @@ impl Tag {
         d.set_item("safety_net_faces", s.safety_net_faces)?;
         d.set_item("deferred", s.deferred)?;
         d.set_item("swallowed_component", s.swallowed_component)?;
+        d.set_item("uv_conformal", s.uv.conformal)?;
+        d.set_item("uv_square", s.uv.square)?;
         d.set_item("uv_flipped", s.uv.flipped)?;
         d.set_item("uv_moved", s.uv.moved)?;
         d.set_item("uv_global", s.uv.global)?;

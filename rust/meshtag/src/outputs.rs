@@ -137,7 +137,9 @@ impl Tagging {
 /// UV made flip-free by [`flip_free_uv`] where that map could not be made.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct UvRepair {
-    /// The conformal map onto the unit square (corners on corners) was made.
+    /// The near-conformal map (LSCM with the rim pulled toward the chart's) was kept.
+    pub conformal: bool,
+    /// The harmonic map onto the unit square (corners on corners) was kept.
     pub square: bool,
     /// Region faces whose chart image was folded (non-positive signed area).
     pub flipped: u32,
@@ -471,7 +473,7 @@ pub(crate) fn edge_counts(faces: &[Vec<u32>]) -> FxHashMap<(u32, u32), u32> {
 }
 
 /// The `n` vertices' membership of the region's rim: the ends of edges one polygon uses.
-fn rim_of(edges: &FxHashMap<(u32, u32), u32>, n: usize) -> Vec<bool> {
+pub(crate) fn rim_of(edges: &FxHashMap<(u32, u32), u32>, n: usize) -> Vec<bool> {
     let mut rim = vec![false; n];
     for (&(a, b), &count) in edges {
         if count == 1 {

@@ -5,10 +5,10 @@ use glam::{DVec2, DVec3};
 
 use crate::chart::Chart;
 use crate::leveling::{MANY_MATES, OPEN, Patch, Quad, Ring, candidates, snap_anchors};
-use crate::outputs::{conformal_distortion, flip_free_uv, shoelace};
+use crate::outputs::{UvRepair, conformal_distortion, flip_free_uv, shoelace};
 use crate::seed::{SeedQuad, seed_quad};
 use crate::topology::{next, prev};
-use crate::uv::square_uv;
+use crate::uv::{conformal_uv, square_uv};
 use crate::{Anchor, ChartKind, MeshError, Mode, Shape, Step, TagOptions, TagStats, Tagging, Topology};
 use crate::{MAX_BACKWARD_STEP, level_winding};
 use std::f64::consts::TAU;
@@ -786,30 +786,51 @@ impl<'a> Tagger<'a> {
             };
             let polys: Vec<Vec<u32>> = self.levels.iter().flatten().map(|&lf| poly(lf)).collect();
             let positions: Vec<DVec3> = vert_local.iter().map(|&e| self.topo.position(global(e))).collect();
-            // The chart's bilinear UV, or the harmonic square map where the chart's folds or is
-            // visibly far from conformal (area-weighted sigma1 / sigma2) and the square map folds
+            // The near-conformal map (LSCM, the rim pulled toward the chart's) where it folds
+            // nothing and is less distorted than the chart's bilinear UV (area-weighted
+            // sigma1 / sigma2). Where it folds: the chart's UV, or the harmonic square map where
+            // the chart's folds or is visibly far from conformal and the square map folds
             // nothing and does better; a chart UV that folds and no square map to replace it is
             // repaired (slower: relaxation and re-embedding).
-            let unfolded = |uv: &[DVec2]| {
-                polys.iter().all(|p| shoelace(p.len(), |j| uv[p[j] as usize].as_vec2().as_dvec2()) > 0.0)
+            let folded = |uv: &[DVec2]| {
+                polys
+                    .iter()
+                    .filter(|p| shoelace(p.len(), |j| uv[p[j] as usize].as_vec2().as_dvec2()) <= 0.0)
+                    .count()
             };
-            let chart_unfolded = unfolded(&uv);
+            let chart_folded = folded(&uv);
             let chart_distortion =
-                if chart_unfolded { conformal_distortion(&polys, &positions, &uv) } else { f64::INFINITY };
-            let square = (chart_distortion > SQUARE_UV_ABOVE)
-                .then(|| square_uv(&polys, &positions, &uv))
-                .flatten()
-                .filter(|sq| unfolded(sq))
-                .map(|sq| (conformal_distortion(&polys, &positions, &sq), sq));
-            let mut best = chart_distortion;
-            if !chart_unfolded && square.as_ref().is_none_or(|(d, _)| *d > SQUARE_UV_GOOD) {
-                stats.uv = flip_free_uv(&polys, &positions, &mut uv);
-                best = conformal_distortion(&polys, &positions, &uv);
-            }
-            if let Some((d, sq)) = square.filter(|(d, _)| *d < best) {
+                if chart_folded == 0 { conformal_distortion(&polys, &positions, &uv) } else { f64::INFINITY };
+            // Solved in the chart's lengths (B^L a rectangle of the wound's aspect), then B^L
+            // onto the unit square by a rotation and a scale per axis (not the chart's bilinear
+            // map, which bends a skewed box): a long wound's UV is stretched by its aspect only.
+            let chart: Vec<DVec2> = vert_local.iter().map(|&e| self.chart.uv[local(e)]).collect();
+            let conformal = conformal_uv(&polys, &positions, &chart).and_then(|c| {
+                let onto_square = box_frame(last);
+                let mut c: Vec<DVec2> = c.into_iter().map(onto_square).collect();
+                let repair = flip_free_uv(&polys, &positions, &mut c);
+                (folded(&c) == 0).then(|| (conformal_distortion(&polys, &positions, &c), c, repair))
+            });
+            if let Some((d, c, repair)) = conformal.filter(|(d, _, _)| *d < chart_distortion) {
                 debug_assert!(d.is_finite());
-                uv = sq;
-                stats.uv.square = true;
+                uv = c;
+                stats.uv = UvRepair { conformal: true, flipped: chart_folded as u32, ..repair };
+            } else {
+                let square = (chart_distortion > SQUARE_UV_ABOVE)
+                    .then(|| square_uv(&polys, &positions, &uv))
+                    .flatten()
+                    .filter(|sq| folded(sq) == 0)
+                    .map(|sq| (conformal_distortion(&polys, &positions, &sq), sq));
+                let mut best = chart_distortion;
+                if chart_folded > 0 && square.as_ref().is_none_or(|(d, _)| *d > SQUARE_UV_GOOD) {
+                    stats.uv = flip_free_uv(&polys, &positions, &mut uv);
+                    best = conformal_distortion(&polys, &positions, &uv);
+                }
+                if let Some((d, sq)) = square.filter(|(d, _)| *d < best) {
+                    debug_assert!(d.is_finite());
+                    uv = sq;
+                    stats.uv.square = true;
+                }
             }
         }
         stats.patch_faces = self.patch.faces.len() as u32;
@@ -877,6 +898,31 @@ fn widest_gap_end(angles: &[f64], min: f64) -> Option<f64> {
 fn sector(inner: &Quad, x: DVec2) -> usize {
     let cross = |a: DVec2, b: DVec2| a.x * b.y - a.y * b.x;
     (0..4).find(|&d| cross(inner.0[d], x) >= 0.0 && cross(inner.0[(d + 1) % 4], x) < 0.0).unwrap_or(0)
+}
+
+/// The map `rotation, then a scale and shift per axis` that takes the corners of `quad` nearest
+/// (least squares) onto `(0,0), (1,0), (1,1), (0,1)`: the rotation turns the mean of the sides
+/// `p0 -> p1` and `p3 -> p2` onto the x axis. For a rectangle it is exact; its conformal
+/// distortion is the ratio of the two scales (the box's aspect), the same everywhere.
+fn box_frame(quad: &Quad) -> impl Fn(DVec2) -> DVec2 + use<> {
+    let [a, b, c, d] = quad.0;
+    let axis = ((b - a) + (c - d)).normalize_or(DVec2::X);
+    let turn = move |p: DVec2| DVec2::new(axis.dot(p), axis.perp_dot(p));
+    let corners = [a, b, c, d].map(turn);
+    // Least squares of s * x + shift onto the targets, per axis.
+    let fit = |xs: [f64; 4], targets: [f64; 4]| {
+        let (mx, mt) = (xs.iter().sum::<f64>() / 4.0, targets.iter().sum::<f64>() / 4.0);
+        let var: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+        let cov: f64 = xs.iter().zip(&targets).map(|(x, t)| (x - mx) * (t - mt)).sum();
+        let scale = if var > 0.0 { cov / var } else { 1.0 };
+        (scale, mt - scale * mx)
+    };
+    let (sx, tx) = fit(corners.map(|p| p.x), [0.0, 1.0, 1.0, 0.0]);
+    let (sy, ty) = fit(corners.map(|p| p.y), [0.0, 0.0, 1.0, 1.0]);
+    move |p: DVec2| {
+        let q = turn(p);
+        DVec2::new(sx * q.x + tx, sy * q.y + ty)
+    }
 }
 
 /// `(s, t)` with `q = bilinear(quad, s, t)`, `p0 -> (0,0)`, `p1 -> (1,0)`, `p2 -> (1,1)`,

@@ -1,29 +1,158 @@
 //! The wound UV (`Tagging::vertex_uv`): a disk region mapped onto the unit square, its four
-//! corners on the square's corners, close to conformal and with no folded face
+//! corners near the square's corners, close to conformal and with no folded face
 //! (docs/algorithm.md, "Wound UV").
 //!
-//! Two harmonic solves with mixed boundary conditions place the rim: `u` is 0 on the side from
-//! corner 3 to corner 0 and 1 on the side from corner 1 to corner 2, free (natural boundary)
-//! elsewhere; `v` likewise between the other two sides. Their pair is, for a conformal
-//! Laplacian, the conformal map of the region onto a rectangle, each side scaled to the unit
-//! square; every rim vertex is then put on its side at the coordinate the solve gave it (a
-//! slight outward bulge keeps the rim strictly convex, so that a face with two rim edges on one
-//! side keeps its area). The interior is then the harmonic map with that rim: Tutte's theorem
-//! (positive weights, a convex rim) says it folds nothing. Weights are the cotangent weights
-//! from the faces in space, clamped above a small positive floor, plus a small uniform share so
-//! that degenerate faces keep their vertices connected. The solves are Jacobi-preconditioned
-//! conjugate gradients started from the chart.
+//! [`conformal_uv`] is tried first: the least-squares conformal map (LSCM, Lévy et al. 2002)
+//! of the region's fan triangles, with the rim pulled softly toward the chart's rim and every
+//! vertex very weakly toward the chart (so that a vertex held only by degenerate faces stays
+//! put); the caller maps the box `B^L` onto the unit square as it does the chart's points, so
+//! the square's corners stay near the box's. One sparse Cholesky factorisation (faer) of the
+//! `2n x 2n` normal matrix.
+//!
+//! Where that folds a face, [`square_uv`] is the fallback: two harmonic solves with mixed
+//! boundary conditions place the rim: `u` is 0 on the side from corner 3 to corner 0 and 1 on
+//! the side from corner 1 to corner 2, free (natural boundary) elsewhere; `v` likewise between
+//! the other two sides. Their pair is, for a conformal Laplacian, the conformal map of the
+//! region onto a rectangle, each side scaled to the unit square; every rim vertex is then put
+//! on its side at the coordinate the solve gave it (a slight outward bulge keeps the rim
+//! strictly convex, so that a face with two rim edges on one side keeps its area). The interior
+//! is then the harmonic map with that rim: Tutte's theorem (positive weights, a convex rim)
+//! says it folds nothing. Weights are the cotangent weights from the faces in space, clamped
+//! above a small positive floor, plus a small uniform share so that degenerate faces keep
+//! their vertices connected. The solves are Jacobi-preconditioned conjugate gradients started
+//! from the chart.
 
+use faer::linalg::solvers::Solve;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
 use glam::{DVec2, DVec3};
 
-use crate::outputs::{boundary_loop, edge_counts, signed_area};
+use crate::outputs::{boundary_loop, edge_counts, rim_of, signed_area};
+
+/// The rim's pull toward the chart's rim in [`conformal_uv`], relative to the mean diagonal of
+/// the conformal energy's matrix: small enough that the map stays near conformal (the pull
+/// only places the region on the square), large enough that the rim keeps near the chart's.
+/// On the hard scans (`eval/chart.py`), 0.01 gives sigma1 / sigma2 within a few per cent of
+/// the free-boundary LSCM's with the rim at most a third of the square off the chart's.
+const RIM_PULL: f64 = 0.01;
+/// Every vertex's pull toward the chart, relative likewise: keeps the matrix positive definite
+/// where only degenerate faces hold a vertex, and changes nothing measurable elsewhere.
+const ANCHOR_PULL: f64 = 1e-9;
+/// A fan triangle whose area is below this share of the largest is left out of the energy.
+const DEGENERATE_AREA: f64 = 1e-12;
+
+/// The near-conformal map of a region to the plane: `faces` as indices into `positions`
+/// (space) and `chart` (the chart's points, in lengths: the result is in the chart's frame). Minimises the area-weighted conformal
+/// energy `sum A |J - J'|^2 / 2` (`J` each fan triangle's map to the plane, `J'` its nearest
+/// similarity) plus the soft pulls above, in one sparse Cholesky solve. `None` if the system
+/// cannot be factored or the result is not finite. The map may fold a few faces (next to
+/// sharp cones of fine relief, where a conformal map contracts or turns a face over): the
+/// caller repairs them.
+/// O(region) to assemble; the factorisation is near-linear on a disk's graph.
+pub(crate) fn conformal_uv(faces: &[Vec<u32>], positions: &[DVec3], chart: &[DVec2]) -> Option<Vec<DVec2>> {
+    let n = chart.len();
+    let size = 2 * n;
+    let fan =
+        || faces.iter().flat_map(|p| (1..p.len().saturating_sub(1)).map(move |m| [p[0], p[m], p[m + 1]]));
+    let double_area = |t: [u32; 3]| {
+        let [a, b, c] = t.map(|v| positions[v as usize]);
+        (b - a).cross(c - a).length()
+    };
+    let largest = fan().map(double_area).fold(0.0, f64::max);
+    if !(largest > 0.0 && largest.is_finite()) {
+        return None;
+    }
+    // 2 x 2 blocks of the normal matrix per vertex pair (a >= b, packed as b << 32 | a: column
+    // order),
+    // summed below; block[k][l] is the entry at (2a + k, 2b + l).
+    let mut blocks: Vec<(u64, [[f64; 2]; 2])> = Vec::with_capacity(faces.len() * 12);
+    let mut diag = vec![0.0f64; n];
+    for t in fan() {
+        let [a, b, c] = t.map(|v| positions[v as usize]);
+        let (e, f) = (b - a, c - a);
+        let normal = e.cross(f);
+        let twice = normal.length();
+        if twice <= DEGENERATE_AREA * largest {
+            continue;
+        }
+        // The triangle in its own frame: e along x, f at (s01, s11), s11 > 0.
+        let s00 = e.length();
+        let x = e / s00;
+        let y = (normal / twice).cross(x);
+        let (s01, s11) = (f.dot(x), f.dot(y));
+        let (i00, i01, i11) = (1.0 / s00, -s01 / (s00 * s11), 1.0 / s11);
+        // J = [du1 du2] S^-1; the rows (a - d) and (b + c) of J's anti-conformal part, per
+        // corner as (coefficient of x, coefficient of y).
+        let r0 = [[-i00, i01 + i11], [i00, -i01], [0.0, -i11]];
+        let r1 = [[-(i01 + i11), -i00], [i01, i00], [i11, 0.0]];
+        let w = 0.5 * twice;
+        for i in 0..3 {
+            for j in 0..3 {
+                if t[i] < t[j] || (t[i] == t[j] && i != j) {
+                    continue;
+                }
+                let mut block = [[0.0; 2]; 2];
+                for (k, row) in block.iter_mut().enumerate() {
+                    for (l, value) in row.iter_mut().enumerate() {
+                        *value = w * (r0[i][k] * r0[j][l] + r1[i][k] * r1[j][l]);
+                    }
+                }
+                if i == j {
+                    diag[t[i] as usize] += block[0][0] + block[1][1];
+                }
+                blocks.push((u64::from(t[j]) << 32 | u64::from(t[i]), block));
+            }
+        }
+    }
+    let held: Vec<f64> = diag.iter().copied().filter(|&d| d > 0.0).collect();
+    if held.is_empty() {
+        return None;
+    }
+    let mean = 0.5 * held.iter().sum::<f64>() / held.len() as f64;
+    let rim = rim_of(&edge_counts(faces), n);
+    let mut rhs = Mat::<f64>::zeros(size, 1);
+    for v in 0..n {
+        let pull = mean * (ANCHOR_PULL + if rim[v] { RIM_PULL } else { 0.0 });
+        blocks.push(((v as u64) << 32 | v as u64, [[pull, 0.0], [0.0, pull]]));
+        rhs[(2 * v, 0)] = pull * chart[v].x;
+        rhs[(2 * v + 1, 0)] = pull * chart[v].y;
+    }
+    blocks.sort_unstable_by_key(|e| e.0);
+    let mut triplets: Vec<Triplet<u32, u32, f64>> = Vec::with_capacity(blocks.len() * 2);
+    let mut at = 0;
+    while at < blocks.len() {
+        let key = blocks[at].0;
+        let mut sum = [[0.0; 2]; 2];
+        while at < blocks.len() && blocks[at].0 == key {
+            for (row, add) in sum.iter_mut().zip(&blocks[at].1) {
+                for (value, x) in row.iter_mut().zip(add) {
+                    *value += x;
+                }
+            }
+            at += 1;
+        }
+        let (a, b) = (key as u32, (key >> 32) as u32);
+        for (k, row) in sum.iter().enumerate() {
+            for (l, &value) in row.iter().enumerate() {
+                if a != b || k >= l {
+                    triplets.push(Triplet::new(2 * a + k as u32, 2 * b + l as u32, value));
+                }
+            }
+        }
+    }
+    let matrix = SparseColMat::<u32, f64>::try_new_from_triplets(size, size, &triplets).ok()?;
+    let llt = matrix.sp_cholesky(Side::Lower).ok()?;
+    llt.solve_in_place(rhs.as_mut());
+    let uv: Vec<DVec2> = (0..n).map(|v| DVec2::new(rhs[(2 * v, 0)], rhs[(2 * v + 1, 0)])).collect();
+    uv.iter().all(|p| p.is_finite()).then_some(uv)
+}
 
 /// How far the middle of each side of the square bulges out (in UV units).
 const BULGE: f64 = 0.01;
 /// The uniform share added to every edge's weight, relative to the median cotangent weight.
 const UNIFORM_SHARE: f64 = 1e-3;
 
-/// The square wound UV of a disk region: `faces` as indices into `positions` (space) and
+/// The fallback square wound UV of a disk region: `faces` as indices into `positions` (space) and
 /// `chart` (the chart's UV, B^L on the unit square, the solves' start), `corners` the chart
 /// points of the four corners of B^L (on the unit square: (0,0), (1,0), (1,1), (0,1)). `None`
 /// if the region has no single rim loop, the rim's nearest vertices to the corners are not four

@@ -3,7 +3,7 @@
 //! parts): every robust tag keeps the invariants in both charts and both shapes; the exp chart's
 //! radius is never below 0.98 x the chord from the seed centre nor above 1.02 x the shortest
 //! edge path (within the patch, and over the whole mesh); and two figures the chart issue asks
-//! about are measured and printed (`--nocapture`), each guarded by the bound it meets today:
+//! about are measured and printed (`--nocapture`), each guarded by the bound it meets:
 //! region area over box area with a length step (asked: within 25 %; measured 1.02-1.35, faces
 //! straddling the box's rim add a band) and the wound UV's distortion.
 
@@ -183,28 +183,42 @@ fn a_length_step_covers_about_its_box() {
 
 #[test]
 fn the_wound_uv_folds_nothing_and_stays_near_conformal_on_hard_scans() {
-    let (mut distortion, mut square) = (Vec::new(), 0);
-    for kind in [HardScanKind::Head, HardScanKind::Face] {
-        let (s, topo) = scan(kind, 3, 12_000);
-        for face in seeds(&s, 16) {
-            let tag = topo.tag(face, 8, &TagOptions::default()).unwrap();
-            if tag.stats.swallowed_component {
-                continue;
+    for relief in [1.0, 0.3] {
+        let (mut distortion, mut conformal) = (Vec::new(), 0);
+        for kind in [HardScanKind::Head, HardScanKind::Face] {
+            let s = hard_scan(&HardScanOptions {
+                seed: 3,
+                kind,
+                target_faces: 12_000,
+                relief,
+                ..Default::default()
+            });
+            let topo =
+                Topology::new(s.positions.clone(), s.offsets.clone(), s.corners.clone()).expect("valid");
+            for face in seeds(&s, 16) {
+                let tag = topo.tag(face, 8, &TagOptions::default()).unwrap();
+                if tag.stats.swallowed_component {
+                    continue;
+                }
+                tag.check(&topo).unwrap(); // no folded face
+                conformal += usize::from(tag.stats.uv.conformal);
+                distortion.push(tag.uv_distortion(&topo));
             }
-            tag.check(&topo).unwrap(); // no folded face
-            square += usize::from(tag.stats.uv.square);
-            distortion.push(tag.uv_distortion(&topo));
         }
+        distortion.sort_by(f64::total_cmp);
+        let at = |q: f64| distortion[((distortion.len() - 1) as f64 * q).round() as usize];
+        println!(
+            "relief {relief}: {} tags, {conformal} with the conformal map: area-weighted sigma1/sigma2 median {:.3}, \
+             95th percentile {:.3}",
+            distortion.len(),
+            at(0.5),
+            at(0.95)
+        );
+        // The free-boundary LSCM of the same regions, the floor of any map linear on each
+        // triangle (eval/chart.py), measures about 1.23 / 1.34 at relief 1 and 1.03 / 1.06 at
+        // relief 0.3 (docs/evaluation.md); the bounds guard the wound UV a little above it.
+        let (median, p95) = if relief > 0.5 { (1.35, 1.6) } else { (1.10, 1.3) };
+        assert!(at(0.5) <= median && at(0.95) <= p95, "relief {relief}: {distortion:?}");
+        assert!(conformal * 10 >= distortion.len() * 9, "the conformal map kept in only {conformal}");
     }
-    distortion.sort_by(f64::total_cmp);
-    let at = |q: f64| distortion[((distortion.len() - 1) as f64 * q).round() as usize];
-    println!(
-        "{} tags, {square} with the square map: area-weighted sigma1/sigma2 median {:.3}, 95th percentile {:.3}",
-        distortion.len(),
-        at(0.5),
-        at(0.95)
-    );
-    // Measured here: median about 1.5, 95th percentile up to about 9 (relief of one edge length
-    // with clamped cotangent weights is far from conformal; see docs/algorithm.md).
-    assert!(at(0.5) < 2.5, "{distortion:?}");
 }

@@ -22,6 +22,8 @@ class TagStats(TypedDict):
     safety_net_faces: int
     deferred: int
     swallowed_component: bool
+    uv_conformal: bool
+    uv_square: bool
     uv_flipped: int
     uv_moved: int
     uv_global: bool
