@@ -21,10 +21,10 @@ SECTIONS = {
 def _err(results: dict, key: str) -> str:
     e = results.get(f"{key}_error")
     if e:
-        return f"\n**This part failed in this run:**\n\n```\n{e.strip()[-1500:]}\n```\n"
+        return f"\n**This part failed in the run that made this page:**\n\n```\n{e.strip()[-1500:]}\n```\n"
     skipped = results.get(f"{key}_skipped")
     if skipped:
-        return f"\n*Skipped in this run: {skipped}.*\n"
+        return f"\n*Skipped in the run that made this page: {skipped}.*\n"
     return "\n*This part was not run.*\n"
 
 
@@ -39,11 +39,11 @@ def page(r: dict) -> str:
         "Not part of the test suite. Every number and figure on this page comes from one run "
         "of that command; rerun it to regenerate the page.",
         "",
-        f"- Run time of this run: **{r['total_s']:.0f} s** in total ("
+        f"- Run time: **{r['total_s']:.0f} s** in total ("
         + ", ".join(f"{k}: {v:.0f} s" for k, v in times.items())
         + ").",
         f"- Machine: {m.get('cpu')}, **{m.get('cores')} cores shared with other work** "
-        "(other engineers compile and test on the same cores while this runs, so absolute "
+        "(other jobs compile and test on the same cores meanwhile, so absolute "
         "times are noisy: compare the ratios, which are measured side by side in one run, "
         f"medians over repeats), {m.get('memory')} RAM, load average at start "
         f"`{m.get('load')}`.",
@@ -51,7 +51,7 @@ def page(r: dict) -> str:
         f"potpourri3d {m.get('potpourri3d')}, bpy {m.get('bpy')}, meshtag {m.get('meshtag')}, "
         f"{m.get('rustc')}.",
         f"- Code: commit `{m.get('commit')}` ({m.get('dirty')} changed or new files under "
-        f"`rust/` and `addon/`); the Rust example is built from the working tree by this run; "
+        f"`rust/` and `addon/`); the Rust example is built from the working tree by the command; "
         "the installed Python `meshtag` (sections 2–5) was built "
         + (
             "after the core's sources last changed."

@@ -115,7 +115,7 @@ def test_batch_units_and_help():
 
 
 def test_a_new_setting_is_one_entry():
-    """What the lead's ``level_size`` (mm) and an ``age`` enum would be: the schema's own
+    """What a ``level_size`` (mm) and an ``age`` enum would be: the schema's own
     checks, help and Blender properties follow from the entry alone."""
     size = settings.Setting("level_size", "Level Size", "Spacing of the levels", default=0.0,
                             min=0.0, soft_max=10.0, unit="mm")  # fmt: skip

@@ -3,7 +3,7 @@
 //! parts): every robust tag keeps the invariants in both charts and both shapes; the exp chart's
 //! radius is never below 0.98 x the chord from the seed centre nor above 1.02 x the shortest
 //! edge path (within the patch, and over the whole mesh); and two figures the chart issue asks
-//! about are measured and printed (`--nocapture`), each guarded by the bound it meets today:
+//! about are measured and printed (`--nocapture`), each guarded by a bound the code meets:
 //! region area over box area with a length step (asked: within 25 %; measured 1.02-1.35, faces
 //! straddling the box's rim add a band) and the wound UV's distortion.
 
