@@ -435,6 +435,22 @@ def read_face_int(mesh, name: str) -> np.ndarray | None:
     return out
 
 
+def read_face_vectors(mesh, name: str, dtype=np.float64) -> np.ndarray:
+    """A polygon property of three floats (``"center"``, ``"normal"``) as ``dtype`` (F, 3)."""
+    out = np.empty(len(mesh.polygons) * 3, dtype=dtype)
+    if len(out):
+        mesh.polygons.foreach_get(name, out)
+    return out.reshape(-1, 3)
+
+
+def read_face_areas(mesh, dtype=np.float64) -> np.ndarray:
+    """Each polygon's area, as Blender computes it, as ``dtype`` (F,)."""
+    out = np.empty(len(mesh.polygons), dtype=dtype)
+    if len(out):
+        mesh.polygons.foreach_get("area", out)
+    return out
+
+
 def write_face_int(mesh, name: str, values: np.ndarray) -> None:
     attr = mesh.attributes.get(name)
     if attr is None:

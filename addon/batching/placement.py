@@ -79,14 +79,12 @@ def head_regions(obj, job: Job) -> tuple[np.ndarray, dict] | None:
     from .. import regions
 
     me = obj.data
-    n = len(me.polygons)
-    centres, normals, areas = np.empty(n * 3), np.empty(n * 3), np.empty(n)
-    me.polygons.foreach_get("center", centres)
-    me.polygons.foreach_get("normal", normals)
-    me.polygons.foreach_get("area", areas)
+    centres = mesh_bridge.read_face_vectors(me, "center")
+    normals = mesh_bridge.read_face_vectors(me, "normal")
+    areas = mesh_bridge.read_face_areas(me)
     mw = np.asarray(obj.matrix_world, np.float64)
-    centres = centres.reshape(-1, 3) @ mw[:3, :3].T + mw[:3, 3]
-    normals = normals.reshape(-1, 3) @ np.linalg.inv(mw[:3, :3])
+    centres = centres @ mw[:3, :3].T + mw[:3, 3]
+    normals = normals @ np.linalg.inv(mw[:3, :3])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     areas = areas * abs(np.linalg.det(mw[:3, :3])) ** (2.0 / 3.0)
     try:

@@ -8,6 +8,7 @@ import os
 import bpy
 import numpy as np
 
+from .. import mesh_bridge
 from .cli import Job, JobError
 from .console import quiet
 
@@ -86,8 +87,7 @@ def label_pass(obj, labels: np.ndarray, cut_mm: np.ndarray | None, kind: str = "
     """
     scene = bpy.context.scene
     me = obj.data
-    saved_mi = np.empty(len(me.polygons), np.int32)
-    me.polygons.foreach_get("material_index", saved_mi)
+    saved_mi = mesh_bridge.read_material_index(me)
     saved_slots = len(obj.material_slots)
     saved_links = [s.link for s in obj.material_slots]
     saved_scene = _scene_state(scene)
@@ -111,10 +111,8 @@ def label_pass(obj, labels: np.ndarray, cut_mm: np.ndarray | None, kind: str = "
             slot.link = "DATA"
         lut = np.zeros(int(values.max()) + 1, np.int32)
         lut[values] = saved_slots + np.arange(len(values), dtype=np.int32)
-        me.polygons.foreach_set(
-            "material_index",
-            lut[labels] if kind == "labels" else np.full(len(me.polygons), saved_slots, np.int32),
-        )
+        one_slot = np.full(len(me.polygons), saved_slots, np.int32)
+        mesh_bridge.write_material_index(me, lut[labels] if kind == "labels" else one_slot)
         me.update()
         for o, _ in holdouts:
             o.is_holdout = True
@@ -151,7 +149,7 @@ def label_pass(obj, labels: np.ndarray, cut_mm: np.ndarray | None, kind: str = "
             obj.data.materials.pop()
         for slot, link in zip(obj.material_slots, saved_links, strict=False):
             slot.link = link
-        me.polygons.foreach_set("material_index", saved_mi)
+        mesh_bridge.write_material_index(me, saved_mi)
         if attr is not None and CUT_ATTR in me.attributes:
             me.attributes.remove(me.attributes[CUT_ATTR])
         me.update()

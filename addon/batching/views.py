@@ -17,6 +17,7 @@ import random
 import bpy
 import numpy as np
 
+from .. import mesh_bridge
 from . import labels
 from .cli import CameraSpec, JobError
 
@@ -73,11 +74,8 @@ class Visibility:
         depsgraph = bpy.context.evaluated_depsgraph_get()
         evaluated = obj.evaluated_get(depsgraph)
         me = evaluated.data
-        n = len(me.polygons)
-        centres = np.empty(n * 3, np.float32)
-        normals = np.empty(n * 3, np.float32)
-        me.polygons.foreach_get("center", centres)
-        me.polygons.foreach_get("normal", normals)
+        centres = mesh_bridge.read_face_vectors(me, "center", np.float32)
+        normals = mesh_bridge.read_face_vectors(me, "normal", np.float32)
         mw = np.asarray(obj.matrix_world, np.float64)
         nm = np.linalg.inv(mw[:3, :3]).T
         self.tree = BVHTree.FromObject(obj, depsgraph)
@@ -87,8 +85,8 @@ class Visibility:
         for k in range(1, count + 1):
             faces = np.flatnonzero(label_faces == k)
             faces = faces[:: max(1, len(faces) // samples)]
-            p = centres.reshape(-1, 3)[faces].astype(np.float64) @ mw[:3, :3].T + mw[:3, 3]
-            q = normals.reshape(-1, 3)[faces].astype(np.float64) @ nm.T
+            p = centres[faces].astype(np.float64) @ mw[:3, :3].T + mw[:3, 3]
+            q = normals[faces].astype(np.float64) @ nm.T
             self.points.append(p)
             self.normals.append(q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12))
 
