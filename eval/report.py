@@ -21,7 +21,8 @@ SECTIONS = {
 def _err(results: dict, key: str) -> str:
     e = results.get(f"{key}_error")
     if e:
-        return f"\n**This part failed in the run that made this page:**\n\n```\n{e.strip()[-1500:]}\n```\n"
+        tail = e.strip()[-1500:]
+        return f"\n**This part failed in the run that made this page:**\n\n```\n{tail}\n```\n"
     skipped = results.get(f"{key}_skipped")
     if skipped:
         return f"\n*Skipped in the run that made this page: {skipped}.*\n"
