@@ -49,6 +49,8 @@ NEFERTITI = MESHES / "nefertiti.obj"
 # The project's one add-on loader: ``load_addon()`` imports ``addon/`` as ``wound_synthesis``
 # and registers it.
 load_addon = runpy.run_path(str(ROOT / "addon" / "batching" / "loader.py"))["load_addon"]
+# The one builder of a mesh object from arrays.
+new_object = runpy.run_path(str(ROOT / "scripts" / "blender_mesh.py"))["new_object"]
 
 
 def fresh_scene():
@@ -66,25 +68,11 @@ def nefertiti():
 def hard_head(faces=124_000, seed=11):
     """The generated hard scan (``meshtag.hard_scan``): a head of ~124k triangles with fine
     relief, mixed triangle sizes, cracks, holes, zero-area faces and closed inner parts."""
-    import numpy as np
-
     import meshtag
 
     fresh_scene()
     pos, off, cv = meshtag.hard_scan("head", seed=seed, faces=faces)
-    me = bpy.data.meshes.new("HardHead")
-    me.vertices.add(len(pos))
-    me.vertices.foreach_set("co", pos.astype(np.float32).ravel())
-    me.loops.add(len(cv))
-    me.loops.foreach_set("vertex_index", cv.astype(np.int32))
-    me.polygons.add(len(off) - 1)
-    me.polygons.foreach_set("loop_start", off[:-1].astype(np.int32))
-    me.update(calc_edges=True)
-    obj = bpy.data.objects.new("HardHead", me)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    obj.select_set(True)
-    return obj
+    return new_object("HardHead", pos, off, cv, activate=True)
 
 
 def grid_1m():

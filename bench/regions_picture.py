@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import runpy
 import sys
 import zlib
 from pathlib import Path
@@ -135,6 +136,7 @@ def main() -> int:
     import meshtag
 
     regions = bpy_free("regions")
+    new_object = runpy.run_path(str(ROOT / "scripts" / "blender_mesh.py"))["new_object"]
     tiles = []
     with __import__("tempfile").TemporaryDirectory() as tmp:
         bpy.ops.wm.open_mainfile(filepath=str(ROOT / "blend_fixtures" / "head.blend"))
@@ -151,11 +153,9 @@ def main() -> int:
             shot(frame, centre, radius, az, args.size, Path(tmp) / f"h{k}.png")
             tiles.append(read_png(Path(tmp) / f"h{k}.png")[0][..., :3])
         bpy.ops.wm.read_homefile(use_empty=True)
-        pos, _, corners = meshtag.hard_scan("head", seed=5, faces=20000)
-        me = bpy.data.meshes.new("Scan")
-        me.from_pydata(pos.tolist(), [], np.asarray(corners).reshape(-1, 3).tolist())
-        scan = bpy.data.objects.new("Scan", me)
-        bpy.context.scene.collection.objects.link(scan)
+        pos, offsets, corners = meshtag.hard_scan("head", seed=5, faces=20000)
+        scan = new_object("Scan", pos, offsets, corners)
+        scan.data.shade_flat()
         c, n, a = faces_of(scan)
         found, frame = regions.find_regions(c, n, a, up=[0, 0, 1])
         paint(scan, found)

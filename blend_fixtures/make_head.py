@@ -804,16 +804,11 @@ def _material(bpy, name, colour, roughness, sss=0.0):
 
 def build_object(bpy, head: Head, name: str = "Head"):
     """A smooth-shaded mesh object ``name`` holding ``head``, with its materials and labels."""
-    me = bpy.data.meshes.new(name)
-    nv = len(head.positions)
-    nf = len(head.face_offsets) - 1
-    me.vertices.add(nv)
-    me.vertices.foreach_set("co", head.positions.astype(np.float32).ravel())
-    me.loops.add(len(head.face_vertices))
-    me.loops.foreach_set("vertex_index", head.face_vertices.astype(np.int32))
-    me.polygons.add(nf)
-    me.polygons.foreach_set("loop_start", head.face_offsets[:-1].astype(np.int32))
-    me.update(calc_edges=True)
+    import runpy  # the one builder of a mesh object from arrays; it needs bpy
+
+    new_object = runpy.run_path(str(HERE.parent / "scripts" / "blender_mesh.py"))["new_object"]
+    obj = new_object(name, head.positions, head.face_offsets, head.face_vertices)
+    me = obj.data
     me.validate(verbose=False)
     me.polygons.foreach_set("material_index", head.material_index)
     me.shade_smooth()
@@ -834,8 +829,6 @@ def build_object(bpy, head: Head, name: str = "Head"):
     pupil = _material(bpy, "Pupil", (0.01, 0.01, 0.01), 0.05)
     for m in (skin, eye, iris, pupil):
         me.materials.append(m)
-    obj = bpy.data.objects.new(name, me)
-    bpy.context.scene.collection.objects.link(obj)
     return obj
 
 

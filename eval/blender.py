@@ -1,19 +1,22 @@
-"""bpy helpers shared by the speed and picture parts: the add-on, a mesh object, selection."""
+"""bpy helpers shared by the speed and picture parts: the add-on, a mesh object, selection.
+Imports bpy and the standard library only (no scipy)."""
 
 from __future__ import annotations
 
+import pathlib
 import runpy
 
 import bpy
-import numpy as np
 
-from . import meshes
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+# The one builder of a mesh object from arrays (``scripts/blender_mesh.py``).
+_new_object = runpy.run_path(str(ROOT / "scripts" / "blender_mesh.py"))["new_object"]
 
 
 def load_addon():
     """The add-on as package ``wound_synthesis`` from ``addon/``, registered once (the
     project's one loader, ``addon/batching/loader.py``)."""
-    loader = runpy.run_path(str(meshes.ROOT / "addon" / "batching" / "loader.py"))
+    loader = runpy.run_path(str(ROOT / "addon" / "batching" / "loader.py"))
     return loader["load_addon"]()
 
 
@@ -21,21 +24,11 @@ def empty_scene() -> None:
     bpy.ops.wm.read_factory_settings(use_empty=True)
 
 
-def make_object(mesh: meshes.Mesh, name: str | None = None):
-    """A Blender mesh object with ``mesh``'s vertices and polygons (bulk ``foreach_set``)."""
-    me = bpy.data.meshes.new(name or mesh.name)
-    me.vertices.add(mesh.num_vertices)
-    me.vertices.foreach_set("co", mesh.positions.astype(np.float32).ravel())
-    me.loops.add(len(mesh.corners))
-    me.loops.foreach_set("vertex_index", mesh.corners.astype(np.int32))
-    me.polygons.add(mesh.num_faces)
-    me.polygons.foreach_set("loop_start", mesh.offsets[:-1].astype(np.int32))
-    me.update()
-    obj = bpy.data.objects.new(me.name, me)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    obj.select_set(True)
-    return obj
+def make_object(mesh, name: str | None = None):
+    """A selected, active Blender mesh object with the vertices and polygons of ``mesh`` (an
+    ``eval.meshes.Mesh``)."""
+    return _new_object(name or mesh.name, mesh.positions, mesh.offsets, mesh.corners,
+                       activate=True)  # fmt: skip
 
 
 def select_only_face(obj, face: int) -> None:

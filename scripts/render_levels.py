@@ -12,6 +12,7 @@ as an 8×8 checker. Nothing else is read or written.
 from __future__ import annotations
 
 import pathlib
+import runpy
 import sys
 
 import bpy
@@ -22,21 +23,9 @@ import meshtag
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LEVEL = 8
+# The one builder of a mesh object from arrays.
+new_object = runpy.run_path(str(ROOT / "scripts" / "blender_mesh.py"))["new_object"]
 COLOURS = [(0.9, 0.25, 0.2), (0.2, 0.55, 0.9), (0.95, 0.8, 0.2), (0.3, 0.75, 0.35)]
-
-
-def build(pos, off, cv):
-    me = bpy.data.meshes.new("HardFace")
-    me.vertices.add(len(pos))
-    me.vertices.foreach_set("co", pos.astype(np.float32).ravel())
-    me.loops.add(len(cv))
-    me.loops.foreach_set("vertex_index", cv.astype(np.int32))
-    me.polygons.add(len(off) - 1)
-    me.polygons.foreach_set("loop_start", off[:-1].astype(np.int32))
-    me.update(calc_edges=True)
-    obj = bpy.data.objects.new("HardFace", me)
-    bpy.context.scene.collection.objects.link(obj)
-    return obj
 
 
 def face_colours(obj, tag):
@@ -162,7 +151,7 @@ def main(out: pathlib.Path, samples: int = 16, size: int = 480) -> None:
 
     panels = []
     for k, panel in enumerate(("wire", "levels", "uv")):
-        obj = build(pos, off, cv)
+        obj = new_object("HardFace", pos, off, cv)
         face_colours(obj, tag)
         obj.data.materials.append(material(panel))
         path = out.with_name(f"{out.stem}_{k}.png")
