@@ -11,7 +11,7 @@ import importlib.util
 
 import numpy as np
 import pytest
-from conftest import FIXTURES, ROOT, mesh_arrays, open_fixture
+from conftest import FIXTURES, bpy_free, mesh_arrays, open_fixture
 
 
 def _load(name, path):
@@ -22,7 +22,7 @@ def _load(name, path):
 
 
 make_head = _load("make_head", FIXTURES / "make_head.py")
-skin = _load("skin_table", ROOT / "addon" / "skin.py")
+skin = bpy_free("skin")  # the add-on's depth table, through the one loader
 
 
 @pytest.fixture(scope="module")
