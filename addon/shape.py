@@ -36,7 +36,7 @@ MASK_RAMP = 0.10  # half width of the mask's ramp across the outline, in outline
 
 def _hash(ix: np.ndarray, iy: np.ndarray, seed: int) -> np.ndarray:
     """A float in [0, 1) per lattice point (integer hash; the same on every machine)."""
-    h = (ix.astype(np.int64) * 374761393 + iy.astype(np.int64) * 668265263 + seed * 2654435761)
+    h = ix.astype(np.int64) * 374761393 + iy.astype(np.int64) * 668265263 + seed * 2654435761
     h = h & 0xFFFFFFFF
     h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
     h = h ^ (h >> 16)

@@ -559,9 +559,7 @@ def _set_originals(me, mat, saved_attr: str, saved) -> None:
     if saved is None:
         return
     slots = np.unique(np.where(np.asarray(saved) < 0, 0, saved)).tolist()
-    originals = {
-        int(i): (me.materials[i] if 0 <= i < len(me.materials) else None) for i in slots
-    }
+    originals = {int(i): (me.materials[i] if 0 <= i < len(me.materials) else None) for i in slots}
     material.set_originals(mat, saved_attr, originals)
 
 

@@ -65,9 +65,7 @@ def sidebar(repeat: int) -> list[tuple[str, float]]:
     for mode in ("OBJECT", "EDIT"):
         bpy.ops.object.mode_set(mode=mode)
         t_age = [ms(lambda i=i: setattr(entry, "age", ages[i % 3])) for i in range(repeat)]
-        t_type = [
-            ms(lambda i=i: setattr(entry, "wound_type", types[i % 2])) for i in range(repeat)
-        ]
+        t_type = [ms(lambda i=i: setattr(entry, "wound_type", types[i % 2])) for i in range(repeat)]
         rows.append((f"sidebar age change, {mode.title()} Mode", statistics.median(t_age)))
         rows.append((f"sidebar type change, {mode.title()} Mode", statistics.median(t_type)))
     bpy.ops.object.mode_set(mode="OBJECT")

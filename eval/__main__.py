@@ -85,8 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval", description=__doc__)
     ap.add_argument("--seeds", type=int, default=500, help="random seed faces per mesh")
     ap.add_argument(
-        "--meshes", metavar="DIR", help="folder of the optional meshes (default: "
-        "$MESHTAG_MESHES, else out/meshes/, where scripts/fetch_meshes.py puts them)"
+        "--meshes",
+        metavar="DIR",
+        help="folder of the optional meshes (default: "
+        "$MESHTAG_MESHES, else out/meshes/, where scripts/fetch_meshes.py puts them)",
     )
     ap.add_argument("--skip", nargs="*", default=[], choices=PARTS, help="parts to skip")
     args = ap.parse_args(argv)

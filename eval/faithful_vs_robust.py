@@ -27,8 +27,17 @@ COMMAND = "cargo run --release -p meshtag --example evaluate -- {out} {seeds}"
 def run_rust(out: pathlib.Path, seeds: int) -> dict:
     """Builds and runs ``examples/evaluate.rs``; returns its JSON."""
     cmd = [
-        "cargo", "run", "--quiet", "--release", "-p", "meshtag", "--example", "evaluate",
-        "--", str(out), str(seeds),
+        "cargo",
+        "run",
+        "--quiet",
+        "--release",
+        "-p",
+        "meshtag",
+        "--example",
+        "evaluate",
+        "--",
+        str(out),
+        str(seeds),
     ]
     env = dict(os.environ)
     # The Rust example reads the optional meshes from the same folder as this evaluation.
@@ -226,9 +235,13 @@ def failure_figure(data: dict, out: pathlib.Path, mesh_name: str = "nefertiti") 
     """A typical faithful failure (the paper's setting: planar chart, seed shape) next to the
     robust result for the same seed face, both 8 levels, projected on the seed plane."""
     ex = [
-        e for e in data["examples"]
-        if e["mesh"] == mesh_name and e["mode"] == "faithful" and e["chart"] == "planar"
-        and e["shape"] == "seed" and e["class"] == "holes"
+        e
+        for e in data["examples"]
+        if e["mesh"] == mesh_name
+        and e["mode"] == "faithful"
+        and e["chart"] == "planar"
+        and e["shape"] == "seed"
+        and e["class"] == "holes"
     ] or [e for e in data["examples"] if e["mode"] == "faithful" and e["class"] == "any"]
     e = ex[0]
     mesh = meshes.load(e["mesh"])
@@ -248,13 +261,16 @@ def failure_figure(data: dict, out: pathlib.Path, mesh_name: str = "nefertiti") 
     for ax in axes[1:]:
         ax.set_xlim(axes[0].get_xlim())
         ax.set_ylim(axes[0].get_ylim())
-    handles = [
-        plt.Rectangle((0, 0), 1, 1, fc=LEVEL_COLOURS[1 + i]) for i in range(levels + 1)
-    ] + [plt.Rectangle((0, 0), 1, 1, fc="#000000"), plt.Line2D([], [], marker="o", ls="",
-                                                                 mfc="none", mec="k")]
+    handles = [plt.Rectangle((0, 0), 1, 1, fc=LEVEL_COLOURS[1 + i]) for i in range(levels + 1)] + [
+        plt.Rectangle((0, 0), 1, 1, fc="#000000"),
+        plt.Line2D([], [], marker="o", ls="", mfc="none", mec="k"),
+    ]
     fig.legend(
-        handles, [f"level {i}" for i in range(levels + 1)] + ["hole", "pinched vertex"],
-        loc="lower center", ncol=6, fontsize=8,
+        handles,
+        [f"level {i}" for i in range(levels + 1)] + ["hole", "pinched vertex"],
+        loc="lower center",
+        ncol=6,
+        fontsize=8,
     )
     fig.suptitle(
         f"{e['mesh']}, seed face {e['face']}, {levels} levels, seen along the seed normal",

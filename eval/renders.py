@@ -131,8 +131,13 @@ def render_wounds(bpy, blender, mesh, marks, outdir) -> dict:
         for region, mk in marks.items():
             aspect = 2.5 if wt == "laceration" else 1.0
             name = wound.add_wound(
-                obj, mk["face"], level=WOUND_LEVELS, region=region, wound_type=wt,
-                aspect=aspect, angle=0.6 if wt == "laceration" else 0.0,
+                obj,
+                mk["face"],
+                level=WOUND_LEVELS,
+                region=region,
+                wound_type=wt,
+                aspect=aspect,
+                angle=0.6 if wt == "laceration" else 0.0,
                 name=f"{wt}_{region}",
             )
             made[region] = name

@@ -111,8 +111,7 @@ def _meshes_line(r: dict) -> str:
     line = f"- Meshes: {', '.join(ms['found'])}"
     if ms.get("absent"):
         line += (
-            f"; not found (optional, `python3 scripts/fetch_meshes.py`): "
-            f"{', '.join(ms['absent'])}"
+            f"; not found (optional, `python3 scripts/fetch_meshes.py`): {', '.join(ms['absent'])}"
         )
     return line + "."
 
@@ -176,7 +175,8 @@ def discussion(r: dict) -> list[str]:
         )
         out.append(
             f"- **Wound UV.** The exponential map itself folds {raw} faces over the "
-            f"{len(rows)} rows" + (f" ({', '.join(folded)})" if folded else "")
+            f"{len(rows)} rows"
+            + (f" ({', '.join(folded)})" if folded else "")
             + ": where a region wraps round the nose or the nasolabial fold by 110° or more, "
             "as the heat-method log map does there too, so a chart that never folds is a "
             "picture of gentler skin only. The wound UV (`vertex_uv`, the "
@@ -245,8 +245,7 @@ def section1(r: dict) -> list[str]:
         "modes, both charts and both shapes, and classifies every region R_1 .. R_8 "
         "(a trial counts once per class if any of its levels breaks it):",
         "",
-        "- **holes**: the region is one edge-connected piece with no pinch, but "
-        "V − E + F ≠ 1;",
+        "- **holes**: the region is one edge-connected piece with no pinch, but V − E + F ≠ 1;",
         "- **pinches**: a vertex whose region faces form more than one fan (or an edge with "
         "more than two region faces);",
         "- **disconnected**: more than one edge-connected piece;",
@@ -269,7 +268,8 @@ def section1(r: dict) -> list[str]:
             f"checked on {d['prefix']['seeds']} seeds of {' and '.join(d['prefix']['meshes'])}, "
             f"both modes and charts, L = 2 and 5: {d['prefix']['different']} of "
             f"{d['prefix']['compared']} regions differ."
-            if "prefix" in d else ""
+            if "prefix" in d
+            else ""
         )
         + f" Safety-net faces (robust step d) over all robust tags: "
         f"{sum(row['safety_net_faces'] for row in d['rows'] if row['mode'] == 'robust')}.",

@@ -134,7 +134,7 @@ def section2(r: dict) -> list[str]:
         "## 2. Shape: how round is the region, how close to a geodesic disk?",
         "",
         f"For the same seed faces as section 1 (robust mode, exp chart, {lv} levels): the region "
-        f"of `shape=\"seed\"` (the paper), of `shape=\"square\"` (the default) and of "
+        f'of `shape="seed"` (the paper), of `shape="square"` (the default) and of '
         f"Blender-style ring growth (faces sharing a vertex, i.e. Select More {lv} times from "
         "the seed face; numpy CSR gather in `eval/meshes.py`), and ring growth continued to the "
         "number of rings whose area is closest to the square tag's (*equal area*: the IoU of a "
@@ -185,9 +185,7 @@ def section2(r: dict) -> list[str]:
         + " / ".join(f"{np.median(allm[m]['faces']):.0f}" for m in METHODS)
         + " |"
     )
-    share = {
-        m: float(np.mean(np.asarray(allm[m]["anisotropy"]) > 1.5)) for m in METHODS
-    }
+    share = {m: float(np.mean(np.asarray(allm[m]["anisotropy"]) > 1.5)) for m in METHODS}
     out += [
         "",
         "Share of regions more than 1.5 times longer than wide: "

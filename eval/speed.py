@@ -40,8 +40,14 @@ def run() -> dict:
 
     mesh = meshes.load("nefertiti")
     marks = landmarks.find(mesh)
-    res: dict = {"levels": LEVELS, "repeats": REPEATS, "mesh": mesh.name,
-                 "faces": mesh.num_faces, "vertices": mesh.num_vertices, "seeds": {}}
+    res: dict = {
+        "levels": LEVELS,
+        "repeats": REPEATS,
+        "mesh": mesh.name,
+        "faces": mesh.num_faces,
+        "vertices": mesh.num_vertices,
+        "seeds": {},
+    }
     # One-off builds, each timed on its own.
     res["topology_s"], topo = timed(
         lambda: __import__("meshtag").Topology(mesh.positions, mesh.offsets, mesh.corners), 5
@@ -115,8 +121,7 @@ def run() -> dict:
         for _ in range(5):
             blender.select_only_face(obj, f)
             t0 = time.perf_counter()
-            name = wound.add_wound(obj, f, level=LEVELS, region=region,
-                                   wound_type="laceration")
+            name = wound.add_wound(obj, f, level=LEVELS, region=region, wound_type="laceration")
             times.append(time.perf_counter() - t0)
             wound.remove_wound(obj, name)
         if first:
@@ -164,7 +169,8 @@ def section4(r: dict) -> list[str]:
         "| *(sizes)* tag faces / rings / Select More faces / ring faces | "
         + " | ".join(
             f"{seeds[k]['tag_faces']} / {seeds[k]['rings']} / {seeds[k]['select_more_faces']}"
-            f" / {seeds[k]['ring_faces']}" for k in regions
+            f" / {seeds[k]['ring_faces']}"
+            for k in regions
         )
         + " | |",
         "",

@@ -34,8 +34,11 @@ def triangle_maps(mesh: meshes.Mesh, faces: np.ndarray, uv_of) -> tuple[np.ndarr
     bx = e1 / np.linalg.norm(e1, axis=1, keepdims=True)
     by = np.cross(n, bx)
     P = np.stack(
-        [np.stack([(e1 * bx).sum(1), (e2 * bx).sum(1)], 1),
-         np.stack([(e1 * by).sum(1), (e2 * by).sum(1)], 1)], 1
+        [
+            np.stack([(e1 * bx).sum(1), (e2 * bx).sum(1)], 1),
+            np.stack([(e1 * by).sum(1), (e2 * by).sum(1)], 1),
+        ],
+        1,
     )  # (k, 2, 2): columns are the edges in the triangle's own frame
     U = np.stack([u[:, 1] - u[:, 0], u[:, 2] - u[:, 0]], 2)  # (k, 2, 2) columns = uv edges
     J = U @ np.linalg.inv(P)
@@ -74,10 +77,16 @@ def run(figs) -> dict:
             facts = curvature_facts(mesh, faces, np.asarray(tags["exp"].seed_normal))
             box = np.asarray(tags["exp"].anchor_points[-1], float)
             side = float(np.mean(np.linalg.norm(box - np.roll(box, 1, axis=0), axis=1)))
-            row = {"region": region, "level": lv, "faces": int(len(faces)), "box_side": side,
-                   "planar_faces": int(len(tags["planar"].faces)),
-                   # faces the raw exponential map folded, before the wound-UV repair
-                   "exp_chart_folds": int(tags["exp"].stats["uv_flipped"]), **facts}
+            row = {
+                "region": region,
+                "level": lv,
+                "faces": int(len(faces)),
+                "box_side": side,
+                "planar_faces": int(len(tags["planar"].faces)),
+                # faces the raw exponential map folded, before the wound-UV repair
+                "exp_chart_folds": int(tags["exp"].stats["uv_flipped"]),
+                **facts,
+            }
             maps = {}
             for c in (*CHARTS, RAW):
                 if c == "logmap":
@@ -210,27 +219,40 @@ def section3(r: dict) -> list[str]:
             f"| {row['region']} | {row['level']} | {row['box_side']:.0f} | "
             f"{row['faces']} / {row['planar_faces']} | "
             f"{row['max_normal_angle_deg']:.0f}°, {100 * row['projected_area_loss']:.0f}% | "
-            + " | ".join(cells) + " |"
+            + " | ".join(cells)
+            + " |"
         )
     exp_flips = sum(row["exp"]["flipped"] for row in r["rows"])
-    flip_rows = [f"{row['region']} L{row['level']} ({row['exp']['flipped']})"
-                 for row in r["rows"] if row["exp"]["flipped"]]
-    same_worse = [f"{row['region']} L{row['level']} ({row['exp']['distortion']:.3f} against "
-                  f"{row['plane_same']['distortion']:.3f}; the projection loses "
-                  f"{100 * row['projected_area_loss']:.0f}% of the area there"
-                  + (f" and folds {row['plane_same']['flipped']} triangles"
-                     if row["plane_same"]["flipped"] else "") + ")"
-                  for row in r["rows"]
-                  if row["exp"]["distortion"] > row["plane_same"]["distortion"]]
-    tag_worse = [f"{row['region']} L{row['level']}" for row in r["rows"]
-                 if row["exp"]["distortion"] > row["planar"]["distortion"]]
+    flip_rows = [
+        f"{row['region']} L{row['level']} ({row['exp']['flipped']})"
+        for row in r["rows"]
+        if row["exp"]["flipped"]
+    ]
+    same_worse = [
+        f"{row['region']} L{row['level']} ({row['exp']['distortion']:.3f} against "
+        f"{row['plane_same']['distortion']:.3f}; the projection loses "
+        f"{100 * row['projected_area_loss']:.0f}% of the area there"
+        + (
+            f" and folds {row['plane_same']['flipped']} triangles"
+            if row["plane_same"]["flipped"]
+            else ""
+        )
+        + ")"
+        for row in r["rows"]
+        if row["exp"]["distortion"] > row["plane_same"]["distortion"]
+    ]
+    tag_worse = [
+        f"{row['region']} L{row['level']}"
+        for row in r["rows"]
+        if row["exp"]["distortion"] > row["planar"]["distortion"]
+    ]
     log_better = sum(row["logmap"]["distortion"] < row["exp"]["distortion"] for row in r["rows"])
     raw_folds = sum(row.get("exp_chart_folds", 0) for row in r["rows"])
     out += [
         "",
         f"- Faces the raw exponential map folds, all rows: **{raw_folds}**; the wound UV "
         "(`vertex_uv`, what the add-on writes) repairs them and polishes the repaired part "
-        "back towards conformal (README, \"How it works\").",
+        'back towards conformal (README, "How it works").',
         f"- Flipped triangles in the exp chart, all rows: **{exp_flips}**"
         + (f" ({', '.join(flip_rows)})." if flip_rows else "."),
         "- Like for like (the plane on the exp region's own faces), the exp chart is less "
@@ -239,7 +261,8 @@ def section3(r: dict) -> list[str]:
         "- Against the planar chart's own tag (another set of faces: it drops faces turned "
         "away from the seed, and where the skin slopes away the projection shortens "
         "distances, so the same box takes more faces), the exp chart is more distorted in "
-        + (", ".join(tag_worse) if tag_worse else "no row") + ".",
+        + (", ".join(tag_worse) if tag_worse else "no row")
+        + ".",
         f"- The heat-method log map is less distorted than the exp chart in {log_better} of "
         f"{len(r['rows'])} rows.",
         "- The raw exp chart, before its box is mapped onto the square, is less distorted "

@@ -21,8 +21,18 @@ import numpy as np
 from mathutils import Vector
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-REGIONS = ("forehead", "temple", "eyelid", "nose", "nose_tip", "cheek", "upper_lip",
-           "lower_lip", "chin", "jaw")  # fmt: skip  (addon/skin.REGIONS, in order)
+REGIONS = (
+    "forehead",
+    "temple",
+    "eyelid",
+    "nose",
+    "nose_tip",
+    "cheek",
+    "upper_lip",
+    "lower_lip",
+    "chin",
+    "jaw",
+)  # fmt: skip  (addon/skin.REGIONS, in order)
 load_addon = runpy.run_path(str(ROOT / "addon" / "batching" / "loader.py"))["load_addon"]
 
 TYPES = ("abrasion", "laceration", "deep", "burn_partial", "burn_full")
@@ -76,8 +86,7 @@ def textured_skin(obj, size=256, seed=1):
     rng = np.random.default_rng(seed)
     y, x = np.mgrid[0:size, 0:size] / size
     mott = sum(
-        np.sin(2 * np.pi * (f * x + rng.random())) * np.sin(2 * np.pi * (f * y + rng.random()))
-        / f
+        np.sin(2 * np.pi * (f * x + rng.random())) * np.sin(2 * np.pi * (f * y + rng.random())) / f
         for f in (3, 7, 13, 29)
     )
     freckles = (rng.random((size, size)) > 0.985).astype(float)

@@ -78,8 +78,9 @@ def bmesh_edit(obj, rng):
         edges = sorted({e for f in picked for e in f.edges}, key=lambda e: e.index)
         bmesh.ops.subdivide_edges(bm, edges=edges, cuts=1, use_grid_fill=True)
     elif kind == "dissolve":
-        inner = sorted({e for f in faces for e in f.edges if len(e.link_faces) == 2},
-                       key=lambda e: e.index)
+        inner = sorted(
+            {e for f in faces for e in f.edges if len(e.link_faces) == 2}, key=lambda e: e.index
+        )
         if inner:
             k = min(len(inner), rng.randint(1, 4))
             bmesh.ops.dissolve_edges(bm, edges=rng.sample(inner, k))
@@ -228,9 +229,11 @@ def test_random_edits_between_wound_operations_lose_nothing(grid, wound, seed):
             object_mode()
             check_materials(obj_now())
             continue
-        ops = ["add"] * 3 if not len(obj.wounds) else ["add", "level", "level", "level",
-                                                         "remove", "apply", "undo", "refresh",
-                                                         "reseed"]
+        ops = (
+            ["add"] * 3
+            if not len(obj.wounds)
+            else ["add", "level", "level", "level", "remove", "apply", "undo", "refresh", "reseed"]
+        )
         op = rng.choice(ops)
         log.append(op)
         where = f"seed {seed}, step {step}: {log[-6:]}"

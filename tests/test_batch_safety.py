@@ -98,7 +98,8 @@ def test_a_rerun_after_kill_9_removes_the_killed_runs_temporaries(tmp_path):
     again = run("--spec", spec)
     assert again.returncode == 0, again.stdout + again.stderr
     assert files(tmp_path) == sorted(
-        ["jobs.json"] + [f"j{i}.{ext}" for i in range(3) for ext in ("blend", "png")])
+        ["jobs.json"] + [f"j{i}.{ext}" for i in range(3) for ext in ("blend", "png")]
+    )
 
 
 def test_a_temporary_of_a_running_batch_is_left_alone(tmp_path):

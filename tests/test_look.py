@@ -267,4 +267,3 @@ def test_shape_module_is_deterministic_and_bounded():
         assert all((x == 0).all() for x in shape.outline(uv, t, 7, rim))
     with pytest.raises(KeyError, match="unknown wound type"):
         shape.outline(uv, "bite", 1)
-

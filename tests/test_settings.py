@@ -29,8 +29,16 @@ def test_importing_the_schema_needs_no_bpy():
 def test_every_setting_once_with_its_range():
     names = [s.name for s in settings.SETTINGS]
     assert names == [
-        "level", "region", "wound_type", "shape", "aspect", "angle", "level_size", "depth_scale",
-        "age", "skin_tone",
+        "level",
+        "region",
+        "wound_type",
+        "shape",
+        "aspect",
+        "angle",
+        "level_size",
+        "depth_scale",
+        "age",
+        "skin_tone",
     ]
     level = settings.BY_NAME["level"]
     assert (level.kind, level.default, level.min, level.max) == ("int", 3, 1, 200)
@@ -44,8 +52,16 @@ def test_every_setting_once_with_its_range():
     assert settings.BY_NAME["shape"].ids == tuple(skin.SHAPES)
     assert all(len(item) == 3 and item[2] for s in settings.SETTINGS for item in s.items)
     assert settings.KEYS == (
-        "level", "region", "type", "shape", "aspect", "angle", "level_size", "depth_scale",
-        "age", "skin_tone",
+        "level",
+        "region",
+        "type",
+        "shape",
+        "aspect",
+        "angle",
+        "level_size",
+        "depth_scale",
+        "age",
+        "skin_tone",
     )
     assert settings.BY_KEY["depth_scale"].option == "--depth-scale"
     assert settings.BY_KEY["angle"].record_key == "angle_deg"
