@@ -15,6 +15,9 @@ bash scripts/setup.sh --no-wheel
 step "ruff check"
 .venv/bin/ruff check .
 
+step "ruff format --check"
+.venv/bin/ruff format --check .
+
 step "cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 
