@@ -1,9 +1,9 @@
-"""Facial skin layers and wound types (sources in ``docs/addon.md``).
+"""Facial skin layers and wound types.
 
 Pure data and numpy helpers, no ``bpy``: the add-on's depth presets, the batch script and the
-tests read the same table. Thicknesses are adult averages in millimetres; the sources are the
-ones cited in ``skin-layers.md`` (Chopra 2015, Ha 2005, Meng 2022, Iyengar 2018). Values marked
-"est." there are estimates, not measurements.
+tests read the same table. Thicknesses are adult averages in millimetres; ``docs/addon.md``,
+"Depth from the skin layers", gives each value's source (Chopra 2015, Ha 2005, Meng 2022,
+Iyengar 2018) and marks the estimates.
 """
 
 from __future__ import annotations

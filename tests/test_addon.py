@@ -192,7 +192,7 @@ def evaluated_positions(obj):
     return pos.reshape(-1, 3)
 
 
-# expected centre depths in mm, straight from skin-layers.md: (epidermis, dermis, subcutis)
+# expected centre depths in mm, from the table in docs/addon.md: (epidermis, dermis, subcutis)
 DEPTH_CASES = [
     ("cheek", "laceration", 0.05 + 1.0 + 6.0 / 4, 1.0),
     ("forehead", "abrasion", 0.05 + 1.0 / 3, 1.0),

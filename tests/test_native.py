@@ -1,4 +1,5 @@
-"""Tests of the native API (`meshtag`), numpy only: the contract in DESIGN.md, "The native API".
+"""Tests of the native API (`meshtag`), numpy only: the contract in README.md, "The Python API",
+and the typed stub `_native.pyi`.
 
 Every error test checks three things: the exception is `meshtag.MeshError`, that is a
 `ValueError`, and the message names the problem.
