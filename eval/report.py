@@ -21,10 +21,11 @@ SECTIONS = {
 def _err(results: dict, key: str) -> str:
     e = results.get(f"{key}_error")
     if e:
-        return f"\n**This part failed in this run:**\n\n```\n{e.strip()[-1500:]}\n```\n"
+        tail = e.strip()[-1500:]
+        return f"\n**This part failed in the run that made this page:**\n\n```\n{tail}\n```\n"
     skipped = results.get(f"{key}_skipped")
     if skipped:
-        return f"\n*Skipped in this run: {skipped}.*\n"
+        return f"\n*Skipped in the run that made this page: {skipped}.*\n"
     return "\n*This part was not run.*\n"
 
 
@@ -39,11 +40,11 @@ def page(r: dict) -> str:
         "Not part of the test suite. Every number and figure on this page comes from one run "
         "of that command; rerun it to regenerate the page.",
         "",
-        f"- Run time of this run: **{r['total_s']:.0f} s** in total ("
+        f"- Run time: **{r['total_s']:.0f} s** in total ("
         + ", ".join(f"{k}: {v:.0f} s" for k, v in times.items())
         + ").",
         f"- Machine: {m.get('cpu')}, **{m.get('cores')} cores shared with other work** "
-        "(other engineers compile and test on the same cores while this runs, so absolute "
+        "(other jobs compile and test on the same cores meanwhile, so absolute "
         "times are noisy: compare the ratios, which are measured side by side in one run, "
         f"medians over repeats), {m.get('memory')} RAM, load average at start "
         f"`{m.get('load')}`.",
@@ -51,7 +52,7 @@ def page(r: dict) -> str:
         f"potpourri3d {m.get('potpourri3d')}, bpy {m.get('bpy')}, meshtag {m.get('meshtag')}, "
         f"{m.get('rustc')}.",
         f"- Code: commit `{m.get('commit')}` ({m.get('dirty')} changed or new files under "
-        f"`rust/` and `addon/`); the Rust example is built from the working tree by this run; "
+        f"`rust/` and `addon/`); the Rust example is built from the working tree by the command; "
         "the installed Python `meshtag` (sections 2–5) was built "
         + (
             "after the core's sources last changed."
@@ -110,8 +111,7 @@ def _meshes_line(r: dict) -> str:
     line = f"- Meshes: {', '.join(ms['found'])}"
     if ms.get("absent"):
         line += (
-            f"; not found (optional, `python3 scripts/fetch_meshes.py`): "
-            f"{', '.join(ms['absent'])}"
+            f"; not found (optional, `python3 scripts/fetch_meshes.py`): {', '.join(ms['absent'])}"
         )
     return line + "."
 
@@ -175,7 +175,8 @@ def discussion(r: dict) -> list[str]:
         )
         out.append(
             f"- **Wound UV.** The exponential map itself folds {raw} faces over the "
-            f"{len(rows)} rows" + (f" ({', '.join(folded)})" if folded else "")
+            f"{len(rows)} rows"
+            + (f" ({', '.join(folded)})" if folded else "")
             + ": where a region wraps round the nose or the nasolabial fold by 110° or more, "
             "as the heat-method log map does there too, so a chart that never folds is a "
             "picture of gentler skin only. The wound UV (`vertex_uv`, the "
@@ -244,8 +245,7 @@ def section1(r: dict) -> list[str]:
         "modes, both charts and both shapes, and classifies every region R_1 .. R_8 "
         "(a trial counts once per class if any of its levels breaks it):",
         "",
-        "- **holes**: the region is one edge-connected piece with no pinch, but "
-        "V − E + F ≠ 1;",
+        "- **holes**: the region is one edge-connected piece with no pinch, but V − E + F ≠ 1;",
         "- **pinches**: a vertex whose region faces form more than one fan (or an edge with "
         "more than two region faces);",
         "- **disconnected**: more than one edge-connected piece;",
@@ -268,7 +268,8 @@ def section1(r: dict) -> list[str]:
             f"checked on {d['prefix']['seeds']} seeds of {' and '.join(d['prefix']['meshes'])}, "
             f"both modes and charts, L = 2 and 5: {d['prefix']['different']} of "
             f"{d['prefix']['compared']} regions differ."
-            if "prefix" in d else ""
+            if "prefix" in d
+            else ""
         )
         + f" Safety-net faces (robust step d) over all robust tags: "
         f"{sum(row['safety_net_faces'] for row in d['rows'] if row['mode'] == 'robust')}.",
