@@ -25,7 +25,13 @@ def _after_undo(*_args):
     wound.reconcile_all()
 
 
-_HANDLERS = (("load_post", _forget), ("undo_post", _after_undo), ("redo_post", _after_undo))
+@bpy.app.handlers.persistent
+def _loaded(*_args):
+    _forget()
+    wound.forget_written()
+
+
+_HANDLERS = (("load_post", _loaded), ("undo_post", _after_undo), ("redo_post", _after_undo))
 
 
 def register():

@@ -478,14 +478,45 @@ def _state(s: Settings, p: Plan) -> dict:
     }
 
 
+# Every state written in this session, per (mesh session_uid, wound name): stamp -> state,
+# and the wound's material and image by name. An undo or redo may restore the object's wound
+# list to an older state than the one its mesh shows (or not at all: an Edit Mode undo
+# restores the mesh alone), so the entry's own history may lack the stamp on the mesh, or the
+# entry may be gone while the mesh shows the wound live again (an undone Apply or Remove).
+# Undo lives as long as the session, so a session-wide record is enough; never rolled back.
+_WRITTEN: dict[tuple[int, str], dict] = {}
+
+
+def _written(obj, w: str) -> dict:
+    """``{"states": {stamp: state}, "material": name, "albedo": name}`` of wound ``w`` on
+    ``obj``'s mesh in this session (empty if none)."""
+    return _WRITTEN.get((obj.data.session_uid, w), {})
+
+
+def _remember_place(obj, w: str) -> None:
+    """Before Apply or Remove takes wound ``w``'s entry and modifier: where they were, for an
+    undo that brings them back."""
+    written = _WRITTEN.get((obj.data.session_uid, w))
+    if written is not None:
+        written["index"] = obj.wounds.find(w)
+        written["modifier_index"] = obj.modifiers.find(w)
+
+
+def forget_written() -> None:
+    """A file was loaded: its undo history is gone, so is what it may ask back."""
+    _WRITTEN.clear()
+
+
 def _stamp_for(entry, state: dict) -> int:
     """The stamp of a write leaving ``state``: that of an earlier write that left the same (so
-    rewriting a wound unchanged changes nothing), else a new one, never given before."""
+    rewriting a wound unchanged changes nothing), else a new one, never given before in the
+    entry's history or in this session (an undo may have rolled the entry back)."""
     history = _history(entry)
     for key, old in history.items():
         if key != "top" and old == state:
             return int(key)
-    return int(history["top"]) + 1
+    states = _written(entry.id_data, entry.name).get("states", {})
+    return max([int(history["top"]), *states]) + 1
 
 
 def _record(entry, stamp: int, state: dict) -> None:
@@ -497,6 +528,11 @@ def _record(entry, stamp: int, state: dict) -> None:
         del history[next(k for k in history if k != "top")]
     entry.history = json.dumps(history, separators=(",", ":"))
     entry.stamp = stamp
+    obj = entry.id_data
+    written = _WRITTEN.setdefault((obj.data.session_uid, entry.name), {"states": {}})
+    written["states"][stamp] = dict(state)
+    written["material"] = entry.material.name if entry.material is not None else None
+    written["albedo"] = entry.albedo.name if entry.albedo is not None else None
 
 
 def _decode(text: str) -> tuple[np.ndarray, np.ndarray]:
@@ -770,17 +806,7 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     # the wound material wraps the materials its faces showed before it
     _set_originals(me, mat, n["saved"], writer.face_ints(n["saved"], p.faces))
 
-    # the displacement, live
-    mod = obj.modifiers.get(n["modifier"])
-    if mod is None or mod.type != "DISPLACE":
-        mod = obj.modifiers.new(n["modifier"], "DISPLACE")
-    mod.direction = "NORMAL"
-    mod.vertex_group = n["depth"]
-    mod.mid_level = 0.0
-    mod.strength = -p.depth
-    mod.texture = None
-    # Blender's default for Displace: off in Edit Mode, so editing stays light on big meshes
-    mod.show_in_editmode = False
+    _displace(obj, w, p.depth)  # the displacement, live
 
     entry.face = int(s.face)
     entry.levels_reached = p.levels_reached
@@ -790,6 +816,23 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     _record(entry, stamp, state)
     writer.finish()
     _LAST[(me.session_uid, w)] = Last(p.faces.copy(), levels.astype(np.int64), md, int(s.face))
+
+
+def _displace(obj, w: str, depth: float):
+    """Wound ``w``'s Displace modifier, made if missing: along the normal by ``depth`` scene
+    units times ``W_depth``."""
+    n = names(w, 0)
+    mod = obj.modifiers.get(n["modifier"])
+    if mod is None or mod.type != "DISPLACE":
+        mod = obj.modifiers.new(n["modifier"], "DISPLACE")
+    mod.direction = "NORMAL"
+    mod.vertex_group = n["depth"]
+    mod.mid_level = 0.0
+    mod.strength = -depth
+    mod.texture = None
+    # Blender's default for Displace: off in Edit Mode, so editing stays light on big meshes
+    mod.show_in_editmode = False
+    return mod
 
 
 def _entry(obj, name: str):
@@ -946,6 +989,7 @@ def remove_wound(obj, name) -> None:
             attr = me.attributes.get(key)
             if attr is not None:
                 me.attributes.remove(attr)
+        _remember_place(obj, w)
         mod = obj.modifiers.get(n["modifier"])
         if mod is not None:
             obj.modifiers.remove(mod)
@@ -975,6 +1019,7 @@ def apply_wound(obj, name) -> None:
     if obj.modifiers.get(w) is None:
         raise WoundError(f"wound {w!r} has no Displace modifier to apply")
     with object_mode(obj), suspended():
+        _remember_place(obj, w)
         try:
             with bpy.context.temp_override(object=obj, active_object=obj, selected_objects=[obj]):
                 bpy.ops.object.modifier_apply(modifier=w)
@@ -1037,69 +1082,135 @@ def _has_level_attr(obj, w: str) -> bool:
     return f"{w}_level" in obj.data.attributes
 
 
+def _drop(obj, entry) -> None:
+    """Take entry ``entry`` and its modifier off ``obj`` (the mesh no longer shows it live);
+    its material goes only if nothing uses it."""
+    w = entry.name
+    with suspended():
+        mod = obj.modifiers.get(w)
+        if mod is not None:
+            obj.modifiers.remove(mod)
+        mat = entry.material
+        entry.material = None
+        obj.wounds.remove(obj.wounds.find(w))
+        if mat is not None and mat.users == 0:
+            material.remove(mat)
+        obj.wounds_index = min(obj.wounds_index, len(obj.wounds) - 1)
+
+
+def _show(obj, entry, face: int, stamp: int, record: dict) -> None:
+    """Set ``entry`` to the state ``record`` its mesh shows under ``stamp`` on ``face``, with
+    its modifier and material."""
+    w = entry.name
+    with suspended():
+        for k in schema.NAMES:
+            if k in record:
+                setattr(entry, k, record[k])
+        entry.face = face
+        entry.levels_reached = record["levels_reached"]
+        entry.hit_boundary = record["hit_boundary"]
+        entry.size_mm = record.get("size_mm", (0.0, 0.0))
+        if str(stamp) not in _history(entry):
+            _record(entry, stamp, record)  # the entry was rolled back past this write
+        entry.stamp = stamp
+        entry.error = ""
+        s = settings_of(entry)
+        _displace(obj, w, depth_scene_units(obj, s))
+        if entry.material is None:
+            entry.material = bpy.data.materials.get(_written(obj, w).get("material") or w)
+        if entry.material is not None:
+            material.update(
+                entry.material, s.region, s.wound_type, entry.albedo,
+                age=s.age, skin_tone=s.skin_tone,
+            )  # fmt: skip
+
+
+def _seed_layers(obj) -> list[str]:
+    """Names of the wounds whose ``W_seed`` layer the mesh holds (this session's wounds)."""
+    if obj.mode == "EDIT":
+        layers = mesh_bridge.edit_bmesh(obj.data).faces.layers.int.keys()
+    else:
+        layers = [a.name for a in obj.data.attributes if a.domain == "FACE"]
+    uid = obj.data.session_uid
+    return [k[: -len("_seed")] for k in layers
+            if k.endswith("_seed") and (uid, k[: -len("_seed")]) in _WRITTEN]  # fmt: skip
+
+
 def reconcile(obj) -> None:
-    """Set each wound entry of ``obj`` back to the state its mesh shows (after an undo or redo
-    in Edit Mode, which restores the mesh but not the object's wound list): the settings
-    recorded under the stamp on its seed face; an entry whose data the mesh no longer holds at
-    all is dropped with its modifier."""
+    """Make ``obj``'s wound list agree with what its mesh shows, after an undo or redo (an
+    Edit Mode undo restores the mesh alone; one that crosses a global step may restore the
+    wound list to an older state than the mesh):
+
+    - a wound whose ``W_seed`` the mesh holds: its entry set to the settings recorded under
+      the stamp on its seed face (the entry's history, else this session's record), with its
+      Displace modifier; an entry the undo took away (an undone Apply or Remove) made again;
+    - an entry whose wound the mesh shows baked (``W_level`` but no ``W_seed``: an Apply the
+      redo brought back) or not at all (the undo went back before the wound): dropped with
+      its modifier, so that a baked wound is never displaced twice."""
     for entry in list(obj.wounds):
         w = entry.name
         found = _stamp_on_mesh(obj, w, int(entry.face))
         if found is None:
-            if not _has_level_attr(obj, w):  # the undo went back before the wound
-                with suspended():
-                    mod = obj.modifiers.get(w)
-                    if mod is not None:
-                        obj.modifiers.remove(mod)
-                    mat = entry.material
-                    entry.material = None
-                    obj.wounds.remove(obj.wounds.find(w))
-                    if mat is not None and mat.users == 0:
-                        material.remove(mat)
-                    obj.wounds_index = min(obj.wounds_index, len(obj.wounds) - 1)
+            # no W_seed: before the wound, or (for a wound written with a stamp) applied;
+            # a wound from a file made before seeds were marked keeps its entry
+            if not _has_level_attr(obj, w) or entry.stamp or entry.history:
+                _drop(obj, entry)
             continue
         face, stamp = found
         if stamp == 0:
             continue
         record = _history(entry).get(str(stamp))
+        if record is None:
+            record = _written(obj, w).get("states", {}).get(stamp)
         if (
             stamp == entry.stamp
             and record is not None
             and all(record.get(k) == getattr(entry, k) for k in schema.NAMES)
+            and obj.modifiers.get(w) is not None
         ):
             continue  # also a refused change leaves a setting the mesh does not show
-        with suspended():
-            if record is None:
+        if record is None:
+            with suspended():
                 entry.error = (
                     f"the mesh shows a state of wound {w!r} its history no longer holds: "
                     "change a setting to rewrite it"
                 )
-                continue
-            for k in schema.NAMES:
-                if k in record:
-                    setattr(entry, k, record[k])
-            entry.face = face
-            entry.levels_reached = record["levels_reached"]
-            entry.hit_boundary = record["hit_boundary"]
-            entry.size_mm = record.get("size_mm", (0.0, 0.0))
-            entry.stamp = stamp
-            entry.error = ""
-            s = settings_of(entry)
-            mod = obj.modifiers.get(w)
-            if mod is not None and mod.type == "DISPLACE":
-                mod.strength = -depth_scene_units(obj, s)
-            if entry.material is not None:
-                material.update(
-                    entry.material, s.region, s.wound_type, entry.albedo,
-                    age=s.age, skin_tone=s.skin_tone,
-                )  # fmt: skip
+            continue
+        _show(obj, entry, face, stamp, record)
+    for w in _seed_layers(obj):
+        if w in obj.wounds:
+            continue
+        found = _stamp_on_mesh(obj, w, -1)
+        written = _written(obj, w)
+        record = written["states"].get(found[1]) if found else None
+        if record is None:
+            continue
+        with suspended():
+            entry = obj.wounds.add()
+            entry.name = w
+            image = bpy.data.images.get(written.get("albedo") or "")
+            if image is not None:
+                entry.albedo = image
+            entry.history = json.dumps(
+                {"top": max(written["states"]),
+                 **{str(k): v for k, v in sorted(written["states"].items())}},
+                separators=(",", ":"),
+            )  # fmt: skip
+        _show(obj, entry, found[0], found[1], record)
+        # back where they were
+        index = min(written.get("index", -1), len(obj.wounds) - 1)
+        if index >= 0:
+            obj.wounds.move(len(obj.wounds) - 1, index)
+        at, mods = written.get("modifier_index", -1), obj.modifiers
+        if 0 <= at < len(mods):
+            mods.move(mods.find(w), at)
 
 
 def reconcile_all() -> None:
     """``reconcile`` every editable mesh object with wounds (the undo and redo handlers)."""
     for obj in bpy.data.objects:
-        if obj.type != "MESH" or obj.library is not None or not len(obj.wounds):
+        if obj.type != "MESH" or obj.library is not None or obj.data.library is not None:
             continue
-        if obj.data.library is not None:
-            continue
-        reconcile(obj)
+        uid = obj.data.session_uid
+        if len(obj.wounds) or any(key[0] == uid for key in _WRITTEN):
+            reconcile(obj)

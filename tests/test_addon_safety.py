@@ -308,3 +308,98 @@ def test_vertex_select_mode_ignores_an_old_active_face(suzanne):
     assert w.face == around[0] and w.face != old
     object_mode()
     check_matches_reference(suzanne, "Wound", around[0], 2)
+
+
+# ----------------------------------------------------------------------------- 3. undo, all ops
+
+
+def seen(obj):
+    """What the user sees and the add-on keeps, comparable between two moments: each live
+    wound's entry, the evaluated (displaced) positions, the modifiers, the wound layers."""
+    object_mode()
+    obj = bpy.data.objects[obj.name]
+    me = obj.data
+    entries = [(w.name, w.face, w.level, w.levels_reached, w.region, w.error) for w in obj.wounds]
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(depsgraph).data
+    shown = np.empty(len(ev.vertices) * 3, dtype=np.float32)
+    ev.vertices.foreach_get("co", shown)
+    mods = [(m.name, m.type, round(m.strength, 9)) for m in obj.modifiers]
+    layers = sorted(a.name for a in me.attributes if a.name.startswith("Wound"))
+    return entries, mods, layers, shown.tobytes()
+
+
+def assert_entries_agree_with_the_mesh(obj, wound):
+    """Every wound the mesh shows live (its ``W_seed``) has an entry and a Displace modifier of
+    its depth, and its data equal a fresh tag; a baked wound has neither."""
+    object_mode()
+    obj = bpy.data.objects[obj.name]
+    me = obj.data
+    live = sorted(a.name[: -len("_seed")] for a in me.attributes if a.name.endswith("_seed"))
+    assert sorted(w.name for w in obj.wounds) == live
+    assert sorted(m.name for m in obj.modifiers) == live
+    for w in obj.wounds:
+        assert w.error == "", w.error
+        assert obj.modifiers[w.name].strength == pytest.approx(
+            -wound.depth_scene_units(obj, wound.settings_of(w)))
+        seed = np.flatnonzero(face_attr(me, f"{w.name}_seed"))
+        assert seed.tolist() == [w.face]
+        check_matches_reference(obj, w.name, w.face, w.level)
+
+
+@pytest.mark.parametrize(
+    "script",
+    [
+        ("add", "level", "apply"),
+        ("add", "level", "remove"),
+        ("add", "add2", "apply", "level2"),
+        ("add", "level", "apply", "add2", "remove2"),
+    ],
+)
+def test_undo_and_redo_of_every_wound_operation_in_edit_mode(suzanne, wound, script):
+    """Edit Mode, an undo step after each operation as the UI pushes it; then every step
+    undone and redone: at each, what the user sees (entries, displaced positions, modifiers,
+    wound layers) is what they saw at that step, and the entries agree with the mesh. An
+    undone Apply brings the live wound back with its modifier; a redone Apply never leaves a
+    modifier displacing the baked wound a second time."""
+    seed = suzanne["seed_face"]
+    edit_with_active_face(suzanne, seed)
+    bpy.ops.ed.undo_push(message="Select")
+    states = [seen(suzanne)]
+    bpy.ops.object.mode_set(mode="EDIT")
+    for op in script:
+        obj = bpy.data.objects["Suzanne"]
+        if op in ("add", "add2"):
+            edit_with_active_face(obj, seed if op == "add" else seed + 3000)
+            assert bpy.ops.mesh.add_wound(level=3 if op == "add" else 2) == {"FINISHED"}
+        elif op in ("level", "level2"):
+            obj.wounds[0 if op == "level" else -1].level = 5
+        elif op == "apply":
+            assert bpy.ops.mesh.apply_wound(name=obj.wounds[0].name) == {"FINISHED"}
+        else:
+            assert bpy.ops.mesh.remove_wound(name=obj.wounds[-1].name) == {"FINISHED"}
+        assert obj.mode == "EDIT"
+        bpy.ops.ed.undo_push(message=op)
+        states.append(seen(obj))
+        assert_entries_agree_with_the_mesh(obj, wound)
+        bpy.ops.object.mode_set(mode="EDIT")
+    for k in range(len(script) - 1, -1, -1):
+        assert bpy.ops.ed.undo() == {"FINISHED"}
+        obj = bpy.data.objects["Suzanne"]
+        assert obj.mode == "EDIT"
+        assert seen(obj) == states[k], f"undo to step {k} ({script[:k]})"
+        assert_entries_agree_with_the_mesh(obj, wound)
+        bpy.ops.object.mode_set(mode="EDIT")
+    for k in range(1, len(script) + 1):
+        assert bpy.ops.ed.redo() == {"FINISHED"}
+        obj = bpy.data.objects["Suzanne"]
+        assert seen(obj) == states[k], f"redo to step {k} ({script[:k]})"
+        assert_entries_agree_with_the_mesh(obj, wound)
+        bpy.ops.object.mode_set(mode="EDIT")
+    obj = bpy.data.objects["Suzanne"]
+    for w in list(obj.wounds):  # still live: a change rewrites it
+        w.level = 2
+        assert w.error == ""
+        object_mode()
+        check_matches_reference(obj, w.name, w.face, 2)
+        bpy.ops.object.mode_set(mode="EDIT")
