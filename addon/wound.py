@@ -1053,8 +1053,9 @@ def on_setting_changed(entry, reseed: bool = False) -> None:
 
 
 def _stamp_on_mesh(obj, w: str, face: int):
-    """``(seed face, stamp)`` wound ``w``'s ``W_seed`` shows now, ``(-1, 0)`` if no single face
-    carries one, ``None`` if the mesh has no ``W_seed`` for it."""
+    """``(seed face, stamp)`` wound ``w``'s ``W_seed`` shows now: ``(-1, stamp)`` if several
+    faces carry the stamp (an edit split the seed), ``(-1, 0)`` if no face carries one (or
+    faces carry different ones), ``None`` if the mesh has no ``W_seed`` for it."""
     name = f"{w}_seed"
     if obj.mode == "EDIT":
         bm = mesh_bridge.edit_bmesh(obj.data)
@@ -1071,9 +1072,11 @@ def _stamp_on_mesh(obj, w: str, face: int):
         if values is None:
             return None
     marked = np.flatnonzero(values)
-    if len(marked) != 1:
+    stamps = np.unique(values[marked])
+    if len(stamps) != 1:
         return -1, 0
-    return int(marked[0]), int(values[marked[0]])
+    # one face, or several an edit split the seed into (-1): they carry the same stamp
+    return (int(marked[0]) if len(marked) == 1 else -1), int(stamps[0])
 
 
 def _has_level_attr(obj, w: str) -> bool:
@@ -1157,8 +1160,8 @@ def reconcile(obj) -> None:
                 _drop(obj, entry)
             continue
         face, stamp = found
-        if stamp == 0:
-            continue
+        if stamp == 0 or face < 0:
+            continue  # no seed, or a split one: a change will say so
         record = _history(entry).get(str(stamp))
         if record is None:
             record = _written(obj, w).get("states", {}).get(stamp)
@@ -1196,7 +1199,8 @@ def reconcile(obj) -> None:
                  **{str(k): v for k, v in sorted(written["states"].items())}},
                 separators=(",", ":"),
             )  # fmt: skip
-        _show(obj, entry, found[0], found[1], record)
+        # a seed an edit split: the index the write left (a change will report the split)
+        _show(obj, entry, found[0] if found[0] >= 0 else int(record["face"]), found[1], record)
         # back where they were
         index = min(written.get("index", -1), len(obj.wounds) - 1)
         if index >= 0:

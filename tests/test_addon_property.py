@@ -1,6 +1,7 @@
 """Property-style test: seeded random mesh edits (delete faces / vertices, subdivide, dissolve,
 merge by distance; through bmesh and through Edit Mode operators) between random wound
-operations (add, level change, remove, apply, undo), with checks after every step:
+operations (add, level change, remove, apply, undo of a level change, an Apply or a Remove, in
+Object or Edit Mode), with checks after every step:
 
 - every face outside every wound shows its original material (the test's own face attribute
   ``orig_mat`` records it and moves with the faces through every edit);
@@ -8,6 +9,8 @@ operations (add, level change, remove, apply, undo), with checks after every ste
 - a wound just rewritten matches a fresh ``meshtag`` tag of its seed face on the mesh as it is
   (its levels, level groups and depth group), or it reports why it cannot be, and then the mesh
   is bit-identical to before;
+- the wound list agrees with the mesh: an entry and a Displace modifier for every wound the
+  mesh shows live, none for a baked one; an undone Apply or Remove restores everything;
 - nothing the user made is gone or changed by a wound operation (their vertex groups, one of
   them named like a wound's level, their face attribute, their materials).
 
@@ -39,6 +42,20 @@ def positions(obj):
 def state(obj):
     object_mode()
     return snapshot(obj), positions(obj).tobytes()
+
+
+def differences(a, b):
+    """What differs between two ``state`` values, by name."""
+    (sa, pa), (sb, pb) = a, b
+    out = [] if pa == pb else ["positions"]
+    for key in sa:
+        if sa[key] != sb[key]:
+            if isinstance(sa[key], dict):
+                keys = sorted(set(sa[key]) | set(sb[key]))
+                out += [f"{key}[{k}]" for k in keys if sa[key].get(k) != sb[key].get(k)]
+            else:
+                out.append(f"{key}: {sa[key]} != {sb[key]}")
+    return out
 
 
 def obj_now():
@@ -176,6 +193,19 @@ def check_materials(obj):
         assert {names[i] for i in np.unique(mi[inside])} <= wound_mats, w
 
 
+def check_agreement(obj, where):
+    """The wound list agrees with the mesh: an entry and a Displace modifier for each wound the
+    mesh shows live (its ``W_seed``), none for a baked one."""
+    me = obj.data
+    live = sorted(a.name[: -len("_seed")] for a in me.attributes if a.name.endswith("_seed"))
+    assert sorted(wound_names(obj)) == live, where
+    for name in live:
+        mod = obj.modifiers.get(name)
+        assert mod is not None and mod.type == "DISPLACE", (name, where)
+    for name in baked_names(obj):
+        assert name not in obj.modifiers, (name, where)
+
+
 def check_fresh(obj, name):
     """Wound ``name`` equals a fresh tag of its seed on the mesh as it is now."""
     me, w = obj.data, obj.wounds[name]
@@ -229,8 +259,8 @@ def test_random_edits_between_wound_operations_lose_nothing(grid, wound, seed):
             check_materials(obj_now())
             continue
         ops = ["add"] * 3 if not len(obj.wounds) else ["add", "level", "level", "level",
-                                                         "remove", "apply", "undo", "refresh",
-                                                         "reseed"]
+                                                         "remove", "apply", "undo", "undo",
+                                                         "refresh", "reseed"]
         op = rng.choice(ops)
         log.append(op)
         where = f"seed {seed}, step {step}: {log[-6:]}"
@@ -285,32 +315,49 @@ def test_random_edits_between_wound_operations_lose_nothing(grid, wound, seed):
             object_mode()
             name = rng.choice(wound_names(obj))
             assert bpy.ops.mesh.apply_wound(name=name) == {"FINISHED"}, where
-        else:  # undo: one step back, pushed just before a level change
-            object_mode() if rng.random() < 0.5 else None
+        else:  # undo: one step back, pushed just before a level change, an Apply or a Remove
+            if rng.random() < 0.5:  # Object Mode (a global undo step) or Edit Mode (the mesh's)
+                object_mode()
+            elif obj.mode != "EDIT":
+                bpy.ops.object.mode_set(mode="EDIT")
             bpy.ops.ed.undo_push(message="before")
             w = rng.choice(list(obj.wounds))
             name, level, shown = w.name, w.level, not w.error
-            w.level = rng.randint(1, 8)
-            written = not w.error
-            failed = not written  # then the mesh after the undo is as before: checked below
-            bpy.ops.ed.undo_push(message="level")
+            what = rng.choice(("level", "level", "apply", "remove"))
+            log[-1] = f"undo {what} ({obj.mode})"
+            if what == "level":
+                w.level = rng.randint(1, 8)
+                written = not w.error
+                failed = not written  # then the mesh after the undo is as before: checked below
+            elif what == "apply":
+                assert bpy.ops.mesh.apply_wound(name=name) == {"FINISHED"}, where
+            else:
+                assert bpy.ops.mesh.remove_wound(name=name) == {"FINISHED"}, where
+            bpy.ops.ed.undo_push(message=what)
             assert bpy.ops.ed.undo() == {"FINISHED"}, where
             obj = obj_now()
-            w = obj.wounds[name]
-            if shown and written:  # the undo takes back a write: the entry is as before it
-                assert w.level == level and w.error == "", where
-            # A refused change (its seed lost to an edit) left the mesh as it was; an Edit Mode
-            # undo does not restore the entry, which keeps the refused value and says why.
-            object_mode()  # (an edit since its last write may have deleted its outer faces)
-            assert face_attr(obj.data, f"{name}_level").max() <= w.levels_reached, where
-            if not w.error:  # the entry shows what the mesh does
-                assert w.levels_reached <= w.level, where
+            if what != "level":  # the wound is back, live, as it was: everything as before
+                after = state(obj)
+                assert after == before, (
+                    f"the undo of {what} did not restore {differences(before, after)} ({where})")
+            else:
+                w = obj.wounds[name]
+                if shown and written:  # the undo takes back a write: the entry is as before it
+                    assert w.level == level and w.error == "", where
+                # A refused change (its seed lost to an edit) left the mesh as it was; an Edit
+                # Mode undo does not restore the entry, which keeps the refused value and says
+                # why.
+                object_mode()  # (an edit since its last write may have deleted its outer faces)
+                assert face_attr(obj.data, f"{name}_level").max() <= w.levels_reached, where
+                if not w.error:  # the entry shows what the mesh does
+                    assert w.levels_reached <= w.level, where
         obj = obj_now()
         object_mode()
         if failed:
             assert state(obj) == before, f"a refusal changed the mesh ({where})"
             refused += 1
         check_materials(obj)
+        check_agreement(obj, where)
         for name in rebuilt:
             check_fresh(obj, name)
             fresh += 1
