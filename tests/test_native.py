@@ -859,11 +859,15 @@ def test_tag_arrays_are_read_only(grid30):
             array[...] = 0
         with pytest.raises(ValueError, match="read-only"):
             np.asarray(array)[0] = 0
+        with pytest.raises(ValueError, match="WRITEABLE"):  # nor can it be made writeable
+            array.setflags(write=True)
     for level in range(tag.levels_reached + 1):
         view = tag.level(level)
         assert not view.flags.writeable
         with pytest.raises(ValueError, match="read-only"):
             view[0] = 0
+        with pytest.raises(ValueError, match="WRITEABLE"):
+            view.setflags(write=True)
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(tag, name), before[name])
     tag.check()

@@ -632,12 +632,16 @@ impl NativeTag {
     }
 }
 
-/// `array.setflags(write=False)`, then the array for keeping.
-fn read_only<T, D>(array: Bound<'_, numpy::PyArray<T, D>>) -> PyResult<Py<numpy::PyArray<T, D>>> {
+/// `array.setflags(write=False)`, then a view of it for keeping: numpy lets the owner of its
+/// data be made writeable again (`setflags(write=True)`), but not a view of a read-only array.
+fn read_only<T: numpy::Element, D: numpy::ndarray::Dimension>(
+    array: Bound<'_, numpy::PyArray<T, D>>,
+) -> PyResult<Py<numpy::PyArray<T, D>>> {
     let kwargs = PyDict::new(array.py());
     kwargs.set_item("write", false)?;
     array.call_method("setflags", (), Some(&kwargs))?;
-    Ok(array.unbind())
+    let view = array.call_method0("view")?.cast_into::<numpy::PyArray<T, D>>()?;
+    Ok(view.unbind())
 }
 
 /// The float outputs are finite and the float32 ones fit float32: positions within

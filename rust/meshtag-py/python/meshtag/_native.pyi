@@ -91,8 +91,9 @@ class Tag:
     """The result of one tag: faces grouped by level, each level in counter-clockwise order.
 
     Its arrays (``faces``, ``level_offsets``, ``anchor_*``, ``vertex*``, ``seed_*`` and the
-    ``level(l)`` views of ``faces``) are read-only (``flags.writeable`` is False): copy one
-    to change it. ``face_levels()`` and ``support()`` return new arrays on every call.
+    ``level(l)`` views of ``faces``) are read-only (``flags.writeable`` is False, and
+    ``setflags(write=True)`` raises ``ValueError``: they are views of read-only arrays): copy
+    one to change it. ``face_levels()`` and ``support()`` return new arrays on every call.
     """
 
     @property
