@@ -13,22 +13,26 @@ from . import settings as schema
 def active_face_index(obj) -> int:
     """The face the user has picked on a mesh object, or -1.
 
-    Edit Mode: the active face if it is selected (a face left active by an earlier click but
-    deselected since is not what the user sees); otherwise, after a click in vertex or edge
-    select mode, a face round the active vertex or edge: a selected one if there is one, else
-    the lowest-numbered visible one. Object Mode: the mesh's active face."""
+    Edit Mode: the element clicked last (the selection history's active one, drawn white):
+    a face, or after a click in vertex or edge select mode a face round the vertex or edge (a
+    selected one if there is one, else the lowest-numbered visible one); without one, the
+    active face if it is selected. A face left active by an earlier click but deselected
+    since, or clicked before the vertex clicked last, is not what the user sees. Object Mode:
+    the mesh's active face."""
     me = obj.data
     if obj.mode == "EDIT":
         bm = bmesh.from_edit_mesh(me)
-        face = bm.faces.active
-        if face is not None and face.select and not face.hide:
-            return face.index
         elem = bm.select_history.active
+        if isinstance(elem, bmesh.types.BMFace) and elem.select and not elem.hide:
+            return elem.index
         if isinstance(elem, (bmesh.types.BMVert, bmesh.types.BMEdge)) and elem.select:
             faces = [f for f in elem.link_faces if not f.hide]
             chosen = [f for f in faces if f.select] or faces
             if chosen:
                 return min(f.index for f in chosen)
+        face = bm.faces.active
+        if face is not None and face.select and not face.hide:
+            return face.index
         return -1
     idx = me.polygons.active
     return idx if 0 <= idx < len(me.polygons) else -1

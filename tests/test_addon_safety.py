@@ -403,3 +403,25 @@ def test_undo_and_redo_of_every_wound_operation_in_edit_mode(suzanne, wound, scr
         object_mode()
         check_matches_reference(obj, w.name, w.face, 2)
         bpy.ops.object.mode_set(mode="EDIT")
+
+
+def test_a_vertex_clicked_after_a_face_picks_a_face_round_the_vertex(suzanne):
+    """Vertex select mode, the old face still selected and active, then a vertex elsewhere
+    shift-clicked: the vertex is the element clicked last (drawn white), so the wound grows
+    from a face round it, not from the old face."""
+    seed = suzanne["seed_face"]
+    old = seed + 500
+    edit_with_active_face(suzanne, old)
+    bpy.ops.mesh.select_mode(type="VERT")
+    bm = bmesh.from_edit_mesh(suzanne.data)
+    bm.faces.ensure_lookup_table()
+    assert bm.faces[old].select and bm.faces.active.index == old
+    v = bm.faces[seed].verts[0]
+    v.select = True  # shift-click: added to the selection, the active element now
+    bm.select_history.add(v)
+    around = sorted(f.index for f in v.link_faces)
+    bmesh.update_edit_mesh(suzanne.data)
+    assert bpy.ops.mesh.add_wound(level=2) == {"FINISHED"}
+    assert suzanne.wounds[0].face == around[0] != old
+    object_mode()
+    check_matches_reference(suzanne, "Wound", around[0], 2)
