@@ -57,3 +57,26 @@ def test_hard_scan_rejects_bad_arguments() -> None:
         meshtag.hard_scan(size_ratio=1.0)
     with pytest.raises(meshtag.MeshError, match="relief"):
         meshtag.hard_scan(relief=-1.0)
+
+
+def test_tags_on_the_124k_hard_head_fold_no_face() -> None:
+    """Issue 15, case 12 (a tag's check failing on a held-out scan: a face folded in
+    vertex_uv): on the 124k-face generated hard head, every tag of a spread of seeds and levels
+    passes ``check()``, which includes no face folded in the float32 ``vertex_uv``, and no
+    real face (zero-area input faces aside) has zero area there either. 120 tags here; the
+    count over 960 tags per mesh and shape: ``.venv/bin/python bench/fold_count.py``."""
+    positions, offsets, corners = meshtag.hard_scan("head", seed=11, faces=124000)
+    topo = meshtag.Topology(positions, offsets, corners)
+    tri = corners.reshape(-1, 3).astype(np.int64)
+    area = areas(positions, corners)
+    seeds = np.random.default_rng(0).choice(topo.num_faces, 30, replace=False)
+    for face in seeds:
+        for level in (2, 4, 6, 8):
+            tag = topo.tag(int(face), level)
+            tag.check()
+            faces = tag.faces.astype(np.int64)
+            uv = tag.vertex_uv.astype(np.float64)[np.searchsorted(tag.vertices, tri[faces])]
+            d1, d2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+            signed = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+            real = area[faces] > 1e-12 * area.mean()
+            assert (signed[real] > 0).all(), (int(face), level, np.flatnonzero(signed <= 0))
