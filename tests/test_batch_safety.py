@@ -113,3 +113,19 @@ def test_a_temporary_of_a_running_batch_is_left_alone(tmp_path):
                "--output", tmp_path / "o.blend")  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert live.exists() and mine.exists() and not dead.exists()
+
+
+def test_bare_output_names_are_written_in_the_working_folder(tmp_path):
+    """``--render r.png`` (no folder) from the command line, and a spec given by a bare name
+    whose jobs name bare outputs: written in the working folder, nothing else left there."""
+    proc = run("--input", SUZANNE, "--face", 7, "--level", 1, "--output", "o.blend",
+               "--render", "r.png", "--mask", "m.png", "--meta", "m.json", "--resolution", 16,
+               "--samples", 1, cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert files(tmp_path) == ["m.json", "m.png", "o.blend", "r.png"]
+    spec_file(tmp_path, [{**JOB, "output": "s.blend", "render": "s.png", "resolution": 16,
+                          "samples": 1}])  # fmt: skip
+    proc = run("--spec", "jobs.json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert files(tmp_path) == ["jobs.json", "m.json", "m.png", "o.blend", "r.png", "s.blend",
+                               "s.png"]  # fmt: skip

@@ -32,6 +32,9 @@ def setup_render(job: Job) -> None:
 
 
 def render_to(path: str, verbose: bool) -> None:
+    # absolute: Blender cannot save a bare file name ("r.png", no folder) relative to the
+    # working folder ("Couldn't create directory for file")
+    path = os.path.abspath(path)
     bpy.context.scene.render.filepath = path
     with quiet(verbose):
         bpy.ops.render.render(write_still=True)
