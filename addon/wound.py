@@ -516,6 +516,9 @@ def _stamp_for(entry, state: dict) -> int:
         if key != "top" and old == state:
             return int(key)
     states = _written(entry.id_data, entry.name).get("states", {})
+    for key, old in states.items():
+        if old == state:
+            return key
     return max([int(history["top"]), *states]) + 1
 
 
