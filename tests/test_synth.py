@@ -3,6 +3,9 @@ and the tagger runs on them (numpy only)."""
 
 from __future__ import annotations
 
+import pathlib
+import runpy
+
 import numpy as np
 import pytest
 
@@ -80,3 +83,25 @@ def test_tags_on_the_124k_hard_head_fold_no_face() -> None:
             signed = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
             real = area[faces] > 1e-12 * area.mean()
             assert (signed[real] > 0).all(), (int(face), level, np.flatnonzero(signed <= 0))
+
+
+def quad_dominant(positions: np.ndarray, corners: np.ndarray):
+    """The hard scan with triangle pairs merged into quads (``bench/fold_count.py``)."""
+    bench = pathlib.Path(__file__).resolve().parent.parent / "bench"
+    fold_count = runpy.run_path(str(bench / "fold_count.py"))
+    return fold_count["quads_from_triangles"](corners, positions)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 15, case 12 on quads: the wound UV folds a quad on 14 of 960 tags on the "
+    "quad-dominant hard head (bench/fold_count.py); left to the core's UV work",
+)
+def test_a_tag_on_the_quad_dominant_hard_head_folds_no_face() -> None:
+    """Seed face 47479, level 2, on the 124k hard head made quad-dominant: ``check()`` finds
+    quad 47457 folded in ``vertex_uv`` (signed area -2.9e-3; the chart folded a triangle
+    beside it, which the local repair unfolded)."""
+    positions, _, corners = meshtag.hard_scan("head", seed=11, faces=124000)
+    offsets, quads = quad_dominant(positions, corners)
+    topo = meshtag.Topology(positions, offsets, quads)
+    topo.tag(47479, 2).check()
