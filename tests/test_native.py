@@ -831,6 +831,25 @@ def test_a_power_of_two_scale_gives_the_unscaled_tag(exponent, dtype):
     np.testing.assert_allclose(anchors, plain.anchor_points, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.parametrize("scale", [1e-31, 1e-45, 1e-80, 1e-170, 1e-300, 0.0])
+def test_a_mesh_spanning_less_than_the_bound_is_rejected(scale):
+    """The counterpart of the upper bound: a float64 mesh this small tagged other faces (1e-80)
+    or fewer levels (1e-170) without an error (its lengths to the fourth power underflow), and
+    its float32 anchor points were 0 (below 1e-38). 2**-100 (the test above) is within."""
+    pos, tris = grid(6)
+    with raises_mesh_error(
+        r"^the mesh spans only \d\.?\d*e-?\d+ \(the largest side of its bounding box\): "
+        r"positions must span at least 1e-30 \(scale the mesh up\)$"
+    ):
+        meshtag.Topology.from_triangles(pos * scale, tris)
+    offsets = np.arange(0, 3 * len(tris) + 1, 3)
+    with raises_mesh_error("the mesh spans only"):
+        meshtag.Topology(pos * scale, offsets, tris.ravel())
+    # Far from the origin, small in extent: the extent counts, not the coordinates.
+    with raises_mesh_error("the mesh spans only"):
+        meshtag.Topology.from_triangles(pos * scale + 1.0, tris)
+
+
 def test_anchor_points_beyond_float32_are_a_mesh_error():
     """A float64 mesh within the bound but past float32's range: the float32 anchor points
     cannot hold it."""

@@ -337,6 +337,31 @@ impl<'py> Ints<'py> {
 // ---------------------------------------------------------------------------------------------
 // Topology
 
+/// The smallest side the bounding box of a mesh may have (its largest side), the counterpart
+/// of `meshtag::MAX_COORDINATE`. A float64 mesh much smaller tags wrong without an error
+/// (lengths to the fourth power underflow: a grid scaled by 1e-80 tags other faces than at 1,
+/// by 1e-170 it reaches one level instead of four), and below float32's smallest normal
+/// number (1.2e-38) the float32 outputs (`anchor_points`, `vertex_uv` through the chart) lose
+/// their digits; above 1e-30 float32's rounding near the origin stays below 1e-15 of the mesh.
+const MIN_EXTENT: f64 = 1e-30;
+
+/// `topo`, or a `MeshError` if it spans less than [`MIN_EXTENT`].
+fn spans_enough(topo: meshtag::Topology) -> Result<meshtag::Topology, Error> {
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for v in 0..topo.num_vertices() as u32 {
+        let p = topo.position(v);
+        (lo, hi) = (lo.min(p), hi.max(p));
+    }
+    let extent = (hi - lo).max_element();
+    if extent < MIN_EXTENT {
+        return Err(Error::Input(format!(
+            "the mesh spans only {extent:e} (the largest side of its bounding box): positions must \
+             span at least {MIN_EXTENT:e} (scale the mesh up)"
+        )));
+    }
+    Ok(topo)
+}
+
 /// A validated polygon mesh with its vertex -> face adjacency; immutable, shared across threads.
 #[pyclass(frozen, module = "meshtag", name = "Topology")]
 struct Topology {
@@ -361,7 +386,7 @@ impl Topology {
             let positions = p.to_points();
             let offsets = o.to_u32("face_offsets")?;
             let corners = c.to_u32("face_vertices")?;
-            Ok(meshtag::Topology::new(positions, offsets, corners)?)
+            spans_enough(meshtag::Topology::new(positions, offsets, corners)?)
         })?;
         Ok(Topology { inner: Arc::new(inner) })
     }
@@ -384,9 +409,11 @@ impl Topology {
                 IntView::U32(v) if v.as_slice().is_some() => {
                     let (rows, rest) = v.as_slice().expect("checked").as_chunks::<3>();
                     debug_assert!(rest.is_empty(), "the shape check guarantees 3 columns");
-                    Ok(meshtag::Topology::from_triangles(positions, rows)?)
+                    spans_enough(meshtag::Topology::from_triangles(positions, rows)?)
                 }
-                _ => Ok(meshtag::Topology::from_triangle_corners(positions, t.to_u32("triangles")?)?),
+                _ => {
+                    spans_enough(meshtag::Topology::from_triangle_corners(positions, t.to_u32("triangles")?)?)
+                }
             }
         })?;
         Ok(Topology { inner: Arc::new(inner) })

@@ -47,7 +47,9 @@ class Topology:
         Raises MeshError on a bad shape or dtype, an index out of range, bad offsets, a face
         with fewer than 3 vertices, a non-finite position, a coordinate beyond 1e60 in
         magnitude (``MAX_COORDINATE`` of the core: lengths to the fourth power stay finite in
-        float64) or an empty mesh. What numpy cannot read as an array is a MeshError too.
+        float64), a mesh whose bounding box spans less than 1e-30 (its largest side: below,
+        they underflow, and float32 outputs lose their digits) or an empty mesh. What numpy
+        cannot read as an array is a MeshError too.
         """
 
     @staticmethod
