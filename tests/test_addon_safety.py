@@ -266,6 +266,8 @@ def test_a_mesh_shared_by_two_objects_is_refused_with_a_message(suzanne):
     edit_with_active_face(suzanne, seed + 500)
     with pytest.raises(RuntimeError, match="shared by 2 objects"):
         bpy.ops.mesh.add_wound(level=2)
+    with pytest.raises(RuntimeError, match="has 2 users; make it single-user to apply"):
+        bpy.ops.mesh.apply_wound()
     assert state(suzanne) == before
     assert [w.level for w in twin.wounds] == [4] and len(suzanne.wounds) == 1
     # single-user again: each object's wound works on its own mesh
