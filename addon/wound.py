@@ -485,11 +485,12 @@ def _state(s: Settings, p: Plan) -> dict:
 # entry may be gone while the mesh shows the wound live again (an undone Apply or Remove).
 # Undo lives as long as the session, so a session-wide record is enough; never rolled back.
 _WRITTEN: dict[tuple[int, str], dict] = {}
+WRITTEN_MAX = 512  # states kept per wound (Blender keeps 32 undo steps by default)
 
 
 def _written(obj, w: str) -> dict:
-    """``{"states": {stamp: state}, "material": name, "albedo": name}`` of wound ``w`` on
-    ``obj``'s mesh in this session (empty if none)."""
+    """``{"states": {stamp: state}, "top": highest stamp, "material": name, "albedo": name}``
+    of wound ``w`` on ``obj``'s mesh in this session (empty if none)."""
     return _WRITTEN.get((obj.data.session_uid, w), {})
 
 
@@ -515,11 +516,11 @@ def _stamp_for(entry, state: dict) -> int:
     for key, old in history.items():
         if key != "top" and old == state:
             return int(key)
-    states = _written(entry.id_data, entry.name).get("states", {})
-    for key, old in states.items():
+    written = _written(entry.id_data, entry.name)
+    for key, old in written.get("states", {}).items():
         if old == state:
             return key
-    return max([int(history["top"]), *states]) + 1
+    return max(int(history["top"]), written.get("top", 0)) + 1
 
 
 def _record(entry, stamp: int, state: dict) -> None:
@@ -532,8 +533,13 @@ def _record(entry, stamp: int, state: dict) -> None:
     entry.history = json.dumps(history, separators=(",", ":"))
     entry.stamp = stamp
     obj = entry.id_data
-    written = _WRITTEN.setdefault((obj.data.session_uid, entry.name), {"states": {}})
-    written["states"][stamp] = dict(state)
+    written = _WRITTEN.setdefault((obj.data.session_uid, entry.name), {"states": {}, "top": 0})
+    states = written["states"]
+    states.pop(stamp, None)
+    states[stamp] = dict(state)  # the most recent last
+    written["top"] = max(written["top"], stamp)
+    while len(states) > WRITTEN_MAX:  # more than any undo history reaches back
+        del states[next(iter(states))]
     written["material"] = entry.material.name if entry.material is not None else None
     written["albedo"] = entry.albedo.name if entry.albedo is not None else None
 
@@ -1198,7 +1204,7 @@ def reconcile(obj) -> None:
             if image is not None:
                 entry.albedo = image
             entry.history = json.dumps(
-                {"top": max(written["states"]),
+                {"top": written["top"],
                  **{str(k): v for k, v in sorted(written["states"].items())}},
                 separators=(",", ":"),
             )  # fmt: skip
