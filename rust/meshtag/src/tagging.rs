@@ -804,7 +804,9 @@ impl<'a> Tagger<'a> {
             let mut best = chart_distortion;
             if !chart_unfolded && square.as_ref().is_none_or(|(d, _)| *d > SQUARE_UV_GOOD) {
                 stats.uv = flip_free_uv(&polys, &positions, &mut uv);
-                best = conformal_distortion(&polys, &positions, &uv);
+                // a repair that still folds loses to any square map, which folds nothing
+                best =
+                    if unfolded(&uv) { conformal_distortion(&polys, &positions, &uv) } else { f64::INFINITY };
             }
             if let Some((d, sq)) = square.filter(|(d, _)| *d < best) {
                 debug_assert!(d.is_finite());
