@@ -92,15 +92,11 @@ def quad_dominant(positions: np.ndarray, corners: np.ndarray):
     return fold_count["quads_from_triangles"](corners, positions)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 15, case 12 on quads: the wound UV folds a quad on 14 of 960 tags on the "
-    "quad-dominant hard head (bench/fold_count.py); left to the core's UV work",
-)
 def test_a_tag_on_the_quad_dominant_hard_head_folds_no_face() -> None:
-    """Seed face 47479, level 2, on the 124k hard head made quad-dominant: ``check()`` finds
-    quad 47457 folded in ``vertex_uv`` (signed area -2.9e-3; the chart folded a triangle
-    beside it, which the local repair unfolded)."""
+    """Seed face 47479, level 2, on the 124k hard head made quad-dominant: the chart folded
+    a face and the repair left quad 47457 folded in ``vertex_uv`` (signed area -2.9e-3), yet a
+    fold-free square map was turned down because the folded repair measured less distorted.
+    A repair that still folds now loses to any square map."""
     positions, _, corners = meshtag.hard_scan("head", seed=11, faces=124000)
     offsets, quads = quad_dominant(positions, corners)
     topo = meshtag.Topology(positions, offsets, quads)
