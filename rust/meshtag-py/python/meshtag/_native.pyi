@@ -49,7 +49,9 @@ class Topology:
         Raises MeshError on a bad shape or dtype, an index out of range, bad offsets, a face
         with fewer than 3 vertices, a non-finite position, a coordinate beyond 1e60 in
         magnitude (``MAX_COORDINATE`` of the core: lengths to the fourth power stay finite in
-        float64) or an empty mesh. What numpy cannot read as an array is a MeshError too.
+        float64), a mesh whose bounding box spans less than 1e-30 (its largest side: below,
+        they underflow, and float32 outputs lose their digits) or an empty mesh. What numpy
+        cannot read as an array is a MeshError too.
         """
 
     @staticmethod
@@ -93,8 +95,9 @@ class Tag:
     """The result of one tag: faces grouped by level, each level in counter-clockwise order.
 
     Its arrays (``faces``, ``level_offsets``, ``anchor_*``, ``vertex*``, ``seed_*`` and the
-    ``level(l)`` views of ``faces``) are read-only (``flags.writeable`` is False): copy one
-    to change it. ``face_levels()`` and ``support()`` return new arrays on every call.
+    ``level(l)`` views of ``faces``) are read-only (``flags.writeable`` is False, and
+    ``setflags(write=True)`` raises ``ValueError``: they are views of read-only arrays): copy
+    one to change it. ``face_levels()`` and ``support()`` return new arrays on every call.
     """
 
     @property
