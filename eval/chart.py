@@ -327,7 +327,7 @@ HEADER = (
     " | p95 geodesic error: median / worst tag"
     " | p95 angle error vs Vector Heat (deg): median / worst | region / box area"
     " | order faults (levels 1–4) | UV sigma1/sigma2: median / p95"
-    " | free LSCM sigma1/sigma2 (the floor): median / p95 | flipped UV faces"
+    " | free LSCM sigma1/sigma2 (the peer): median / p95 | flipped UV faces"
     " | tag ms: median / p95 |\n"
     "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
