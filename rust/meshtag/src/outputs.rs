@@ -1,5 +1,8 @@
 //! What a tag returns (docs/algorithm.md, "Outputs"), and the derived per-vertex data.
 
+use faer::linalg::solvers::Solve;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
 use glam::{DVec2, DVec3};
 use rustc_hash::FxHashMap;
 
@@ -369,8 +372,8 @@ fn loop_parameters(loop_: &[u32], positions: &[DVec3]) -> Vec<f64> {
 
 /// Floater's mean-value embedding of a disk: boundary on the squircle `x^4 + y^4 = 1` scaled
 /// onto the unit square (strictly convex, close to the wound box's square), starting at the
-/// polar angle the chart gives the loop's first vertex; interior by Gauss-Seidel from the
-/// chart. `None` if the region is not a disk or the result still folds a face.
+/// polar angle the chart gives the loop's first vertex; the interior by one sparse LU solve.
+/// `None` if the region is not a disk or the result still folds a face.
 fn mean_value_embedding(
     faces: &[Vec<u32>],
     positions: &[DVec3],
@@ -410,22 +413,39 @@ fn mean_value_embedding(
             }
         }
     }
+    // The interior: sum_j w_ij (x_i - x_j) = 0, one sparse LU factorisation (the weights are
+    // not symmetric), both coordinates at once.
     let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
-    // A bounded amount of work: big regions get fewer sweeps (the uniform fallback is cheap).
-    let sweeps = (MEAN_VALUE_WORK / interior.len().max(1)).clamp(64, MEAN_VALUE_SWEEPS);
-    for sweep in 0..sweeps {
-        let mut change = 0.0f64;
-        for &i in &interior {
+    let mut index = vec![u32::MAX; n];
+    for (k, &v) in interior.iter().enumerate() {
+        index[v] = k as u32;
+    }
+    let m = interior.len();
+    if m > 0 {
+        let mut triplets: Vec<Triplet<u32, u32, f64>> = Vec::with_capacity(7 * m);
+        let mut rhs = Mat::<f64>::zeros(m, 2);
+        for (k, &i) in interior.iter().enumerate() {
             let total: f64 = weights[i].iter().map(|e| e.1).sum();
-            let target = weights[i].iter().map(|&(j, w)| uv[j as usize] * w).sum::<DVec2>() / total;
-            let next = uv[i] + (target - uv[i]) * 1.5; // over-relaxed
-            change = change.max(next.distance(uv[i]));
-            uv[i] = next;
+            triplets.push(Triplet::new(k as u32, k as u32, 1.0));
+            for &(j, w) in &weights[i] {
+                let share = w / total;
+                match index[j as usize] {
+                    u32::MAX => {
+                        rhs[(k, 0)] += share * uv[j as usize].x;
+                        rhs[(k, 1)] += share * uv[j as usize].y;
+                    }
+                    col => triplets.push(Triplet::new(k as u32, col, -share)),
+                }
+            }
         }
-        if change < 1e-10
-            || (sweep % 64 == 63 && faces.iter().all(|p| signed_area(&uv, p) > 0.0) && change < 1e-7)
-        {
-            break;
+        let matrix = SparseColMat::<u32, f64>::try_new_from_triplets(m, m, &triplets).ok()?;
+        let lu = matrix.sp_lu().ok()?;
+        lu.solve_in_place(rhs.as_mut());
+        for (k, &v) in interior.iter().enumerate() {
+            uv[v] = DVec2::new(rhs[(k, 0)], rhs[(k, 1)]);
+        }
+        if !uv.iter().all(|p| p.is_finite()) {
+            return None;
         }
     }
     faces.iter().all(|p| signed_area(&uv, p) > 0.0).then_some(uv)
@@ -604,14 +624,10 @@ fn conformal_polish(
     }
 }
 
-/// Gauss-Seidel sweeps of the mean-value embedding, at most, and the vertex updates it may
-/// spend in all (about 0.1 s).
-const MEAN_VALUE_SWEEPS: usize = 4000;
-const MEAN_VALUE_WORK: usize = 20_000_000;
-
 /// Tutte's embedding of a disk: the boundary loop on the circle of radius 1/2 round (1/2, 1/2)
-/// by 3-D arc length, every interior vertex the mean of its neighbours (conjugate gradients on
-/// the uniform Laplacian). Returns false if the region has no single boundary loop.
+/// by 3-D arc length, every interior vertex the mean of its neighbours (one sparse Cholesky
+/// solve of the uniform Laplacian). Returns false if the region has no single boundary loop or
+/// the solve fails.
 fn tutte_on_circle(
     faces: &[Vec<u32>],
     positions: &[DVec3],
@@ -626,63 +642,39 @@ fn tutte_on_circle(
         let a = std::f64::consts::TAU * t;
         uv[v as usize] = DVec2::new(0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin());
     }
-    // Conjugate gradients on L x = b for the interior (both coordinates at once).
+    // L x = b for the interior (uniform weights, both coordinates at once): one sparse
+    // Cholesky factorisation (L is symmetric positive definite with the rim fixed).
+    let mut index = vec![u32::MAX; n];
     let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
-    let apply = |x: &[DVec2], out: &mut [DVec2]| {
-        for &v in &interior {
-            let mut s = x[v] * neighbours[v].len() as f64;
-            for &w in &neighbours[v] {
-                if !boundary[w as usize] {
-                    s -= x[w as usize];
+    for (k, &v) in interior.iter().enumerate() {
+        index[v] = k as u32;
+    }
+    let m = interior.len();
+    if m == 0 {
+        return true;
+    }
+    let mut triplets: Vec<Triplet<u32, u32, f64>> = Vec::with_capacity(4 * m);
+    let mut rhs = Mat::<f64>::zeros(m, 2);
+    for (k, &v) in interior.iter().enumerate() {
+        triplets.push(Triplet::new(k as u32, k as u32, neighbours[v].len() as f64));
+        for &w in &neighbours[v] {
+            match index[w as usize] {
+                u32::MAX => {
+                    rhs[(k, 0)] += uv[w as usize].x;
+                    rhs[(k, 1)] += uv[w as usize].y;
                 }
+                j if j > k as u32 => triplets.push(Triplet::new(j, k as u32, -1.0)),
+                _ => {}
             }
-            out[v] = s;
         }
-    };
-    let mut b = vec![DVec2::ZERO; n];
-    for &v in &interior {
-        b[v] = neighbours[v].iter().filter(|&&w| boundary[w as usize]).map(|&w| uv[w as usize]).sum();
     }
-    let mut x: Vec<DVec2> = uv.to_vec();
-    let mut ax = vec![DVec2::ZERO; n];
-    apply(&x, &mut ax);
-    let mut r = vec![DVec2::ZERO; n];
-    for &v in &interior {
-        r[v] = b[v] - ax[v];
+    let Ok(matrix) = SparseColMat::<u32, f64>::try_new_from_triplets(m, m, &triplets) else { return false };
+    let Ok(llt) = matrix.sp_cholesky(Side::Lower) else { return false };
+    llt.solve_in_place(rhs.as_mut());
+    for (k, &v) in interior.iter().enumerate() {
+        uv[v] = DVec2::new(rhs[(k, 0)], rhs[(k, 1)]);
     }
-    let mut p = r.clone();
-    let dot = |a: &[DVec2], b: &[DVec2], i: &[usize]| -> DVec2 { i.iter().map(|&v| a[v] * b[v]).sum() };
-    let mut rr = dot(&r, &r, &interior);
-    let b_norm = dot(&b, &b, &interior).max_element().max(f64::MIN_POSITIVE);
-    let mut ap = vec![DVec2::ZERO; n];
-    for _ in 0..(4 * interior.len() + 100) {
-        if rr.max_element() <= 1e-26 * b_norm {
-            break;
-        }
-        apply(&p, &mut ap);
-        let pap = dot(&p, &ap, &interior);
-        let alpha = DVec2::new(
-            if pap.x > 0.0 { rr.x / pap.x } else { 0.0 },
-            if pap.y > 0.0 { rr.y / pap.y } else { 0.0 },
-        );
-        for &v in &interior {
-            x[v] += alpha * p[v];
-            r[v] -= alpha * ap[v];
-        }
-        let rr_new = dot(&r, &r, &interior);
-        let beta = DVec2::new(
-            if rr.x > 0.0 { rr_new.x / rr.x } else { 0.0 },
-            if rr.y > 0.0 { rr_new.y / rr.y } else { 0.0 },
-        );
-        for &v in &interior {
-            p[v] = r[v] + beta * p[v];
-        }
-        rr = rr_new;
-    }
-    for &v in &interior {
-        uv[v] = x[v];
-    }
-    true
+    uv.iter().all(|p| p.is_finite())
 }
 
 #[cfg(test)]
