@@ -286,3 +286,24 @@ def cut_depth_mm(obj, records: list[dict], meta: list[dict]) -> np.ndarray:
         verts, weights = mesh_bridge.group_members(obj, group.name)
         np.maximum.at(cut, verts, (weights * m["depth_mm"]).astype(np.float32))
     return cut
+
+
+def wound_mask(obj, records: list[dict]) -> np.ndarray:
+    """Per vertex, the wounds' outline: each wound's point attribute ``<name>_mask`` (1 inside
+    its outline, 0 on its halo and rim), the largest where two meet. The label pass labels a
+    pixel only where this, interpolated, is at least 0.5. A wound without the attribute (made
+    before the add-on wrote it) counts as 1 on its tagged faces' vertices: labelled whole."""
+    me = obj.data
+    mask = np.zeros(len(me.vertices), np.float32)
+    for r in records:
+        attr = me.attributes.get(wound.names(r["name"], 0)["mask"])
+        if attr is not None and attr.domain == "POINT" and attr.data_type == "FLOAT":
+            values = np.empty(len(me.vertices), np.float32)
+            attr.data.foreach_get("value", values)
+            np.maximum(mask, values, out=mask)
+            continue
+        offsets = mesh_bridge.read_offsets(me)
+        corner_face = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+        tagged = wound_levels(obj, r["name"]) >= 0
+        mask[mesh_bridge.read_corner_vert(me)[tagged[corner_face]]] = 1.0
+    return mask

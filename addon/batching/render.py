@@ -44,11 +44,13 @@ def render_to(path: str, verbose: bool) -> None:
 
 
 CUT_ATTR = "WS_batch_cut_mm"  # a temporary point attribute: cut depth in mm, for the pass
+INSIDE_ATTR = "WS_batch_inside"  # and the wounds' outline (``W_mask``): labelled where >= 0.5
 
 
 def _emission_material(name: str, kind: str, value: int):
-    """A flat emission: ``labels`` emits (value, cut depth mm, view depth), ``normals`` the
-    shading normal in Cycles' camera space (x right, y up, z forward)."""
+    """A flat emission: ``labels`` emits (value where the interpolated ``INSIDE_ATTR`` is at
+    least 0.5, else 0; cut depth mm; view depth), ``normals`` the shading normal in Cycles'
+    camera space (x right, y up, z forward)."""
     m = bpy.data.materials.new(name)
     if m.node_tree is None:
         m.use_nodes = True  # Blender < 5.0
@@ -58,7 +60,19 @@ def _emission_material(name: str, kind: str, value: int):
     emit.inputs["Strength"].default_value = 1.0
     if kind == "labels":
         xyz = nodes.new("ShaderNodeCombineXYZ")
-        xyz.inputs["X"].default_value = float(value)
+        inside = nodes.new("ShaderNodeAttribute")
+        inside.attribute_type = "GEOMETRY"
+        inside.attribute_name = INSIDE_ATTR
+        below = nodes.new("ShaderNodeMath")  # 1 where the outline value is below 0.5
+        below.operation = "LESS_THAN"
+        below.inputs[1].default_value = 0.5
+        links.new(inside.outputs["Fac"], below.inputs[0])
+        label = nodes.new("ShaderNodeMath")  # value * (1 - below): exact 0 or value
+        label.operation = "MULTIPLY_ADD"
+        label.inputs[1].default_value = -float(value)
+        label.inputs[2].default_value = float(value)
+        links.new(below.outputs[0], label.inputs[0])
+        links.new(label.outputs[0], xyz.inputs["X"])
         cut = nodes.new("ShaderNodeAttribute")
         cut.attribute_type = "GEOMETRY"
         cut.attribute_name = CUT_ATTR
@@ -80,13 +94,22 @@ def _emission_material(name: str, kind: str, value: int):
 
 
 @contextlib.contextmanager
-def label_pass(obj, labels: np.ndarray, cut_mm: np.ndarray | None, kind: str = "labels"):
+def label_pass(
+    obj,
+    labels: np.ndarray,
+    cut_mm: np.ndarray | None,
+    kind: str = "labels",
+    inside: np.ndarray | None = None,
+):
     """Per-face flat emission, everything else held out; restores the scene after.
 
     ``labels`` holds for each face of ``obj`` its wound's number (0 outside wounds); ``cut_mm``
-    per vertex the cut depth in mm. ``kind="labels"``: each pixel gets (number, cut depth,
-    view-space depth); ``"normals"``: the camera-space normal. Written as a 32-bit float EXR,
-    one centred sample per pixel with the Raw view transform, so values are exact.
+    per vertex the cut depth in mm; ``inside`` per vertex the wounds' outline
+    (``placement.wound_mask``; None: 1 everywhere, whole faces labelled). ``kind="labels"``:
+    each pixel gets (number where ``inside``, interpolated across the face, is at least 0.5,
+    else 0; cut depth; view-space depth); ``"normals"``: the camera-space normal. Written as
+    a 32-bit float EXR, one centred sample per pixel with the Raw view transform, so values
+    are exact.
     """
     scene = bpy.context.scene
     me = obj.data
@@ -98,14 +121,21 @@ def label_pass(obj, labels: np.ndarray, cut_mm: np.ndarray | None, kind: str = "
     lights = [(o, o.hide_render) for o in scene.objects if o.type == "LIGHT"]
     values = np.unique(labels) if kind == "labels" else np.zeros(1, np.int32)
     materials = []
-    attr = None
+    temporary = []
     try:
         if kind == "labels":
-            if CUT_ATTR in me.attributes:
-                me.attributes.remove(me.attributes[CUT_ATTR])
-            attr = me.attributes.new(CUT_ATTR, "FLOAT", "POINT")
-            cut = np.zeros(len(me.vertices), np.float32) if cut_mm is None else cut_mm
-            attr.data.foreach_set("value", np.asarray(cut, np.float32))
+            n = len(me.vertices)
+            for name, per_vertex in (
+                (CUT_ATTR, np.zeros(n, np.float32) if cut_mm is None else cut_mm),
+                (INSIDE_ATTR, np.ones(n, np.float32) if inside is None else inside),
+            ):
+                per_vertex = np.asarray(per_vertex, np.float32)
+                if per_vertex.shape != (n,):
+                    raise ValueError(f"label pass: {name} needs {n} values, not {per_vertex.shape}")
+                if name in me.attributes:
+                    me.attributes.remove(me.attributes[name])
+                temporary.append(name)
+                me.attributes.new(name, "FLOAT", "POINT").data.foreach_set("value", per_vertex)
         for value in values:
             materials.append(_emission_material(f"WoundLabel{int(value)}", kind, int(value)))
         for m in materials:
@@ -153,8 +183,9 @@ def label_pass(obj, labels: np.ndarray, cut_mm: np.ndarray | None, kind: str = "
         for slot, link in zip(obj.material_slots, saved_links, strict=False):
             slot.link = link
         mesh_bridge.write_material_index(me, saved_mi)
-        if attr is not None and CUT_ATTR in me.attributes:
-            me.attributes.remove(me.attributes[CUT_ATTR])
+        for name in temporary:
+            if name in me.attributes:
+                me.attributes.remove(me.attributes[name])
         me.update()
         for m in materials:
             bpy.data.materials.remove(m)

@@ -106,9 +106,10 @@ def run_job(job: Job, state: dict, verbose: bool) -> tuple[int, list[Path], obje
             lap("render")
         if images:
             cut = placement.cut_depth_mm(obj, every, meta)
+            outline = placement.wound_mask(obj, every)  # the wound, not its halo
             with tempfile.TemporaryDirectory() as scratch:
                 target = os.path.join(scratch, "labels.exr")
-                with render.label_pass(obj, label_faces, cut, "labels"):
+                with render.label_pass(obj, label_faces, cut, "labels", outline):
                     render.render_to(target, verbose)
                 pixels = render.read_float_image(target)
                 normals = None
