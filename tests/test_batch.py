@@ -191,8 +191,15 @@ def test_full_run_mask_matches_the_saved_camera(full, addon):
         y0, y1 = (1 - px[:, 1].max()) * h - 1.5, (1 - px[:, 1].min()) * h + 1.5
         bx0, by0, bx1, by1 = wound["bbox"]
         assert x0 <= bx0 and bx1 <= x1 and y0 <= by0 and by1 <= y1, (wound["bbox"], x0, x1)
-        # and most of the projected box is really covered (the wounds face the camera)
-        assert wound["pixels"] > 0.3 * (x1 - x0 - 3) * (y1 - y0 - 3)
+        # and most of the box of the vertices inside its outline (the label: W_mask >= 0.5,
+        # not the halo round it) is really covered (the wounds face the camera)
+        mask = np.empty(len(obj.data.vertices), np.float32)
+        obj.data.attributes[f"{wound['name']}_mask"].data.foreach_get("value", mask)
+        inner = px[[mask[v] >= 0.5 for v in verts]]
+        assert len(inner) >= 3
+        iw = (inner[:, 0].max() - inner[:, 0].min()) * w
+        ih = (inner[:, 1].max() - inner[:, 1].min()) * h
+        assert wound["pixels"] > 0.3 * iw * ih, (wound["pixels"], iw, ih)
 
 
 def test_full_run_meta_records_each_wound(full, addon):
