@@ -47,11 +47,11 @@ JOB_KEYS = frozenset(
     + OUTPUT_KEYS
     + ("name", "input", "object", "wounds", "random", "samples", "resolution", "unit_scale")
     + ("camera", "lights", "world", "regions", "head_up", "head_forward", "size_mm", "max_faces")
-    + ("cycles",)
+    + ("cycles", "skin_tones")
 )
 DEFAULTS_KEYS = WOUND_KEYS + (
     "samples", "resolution", "unit_scale", "camera", "lights", "world", "regions", "head_up",
-    "head_forward", "size_mm", "max_faces", "cycles",
+    "head_forward", "size_mm", "max_faces", "cycles", "skin_tones",
 )  # fmt: skip
 SPEC_KEYS = frozenset(("defaults", "jobs"))
 RANDOM_KEYS = frozenset(("count", "seed", "within", "attempts"))
@@ -525,6 +525,33 @@ def parse_regions(value, what: str, *, text: bool) -> tuple:
     return tuple(dict.fromkeys(names))
 
 
+SKIN_TONE_PRESETS = ("I", "II", "III", "IV", "V", "VI")  # "presets": the six of skin.SKIN_TONES
+
+
+def parse_skin_tones(value, what: str, *, text: bool) -> tuple:
+    """The skin tones one is drawn from per wound set: ``presets`` (the six Fitzpatrick-like
+    ones), or names (``I,III,V`` or a JSON list; ``material`` allowed); one name fixes it."""
+    from .. import skin
+
+    if isinstance(value, str):
+        names = [v.strip() for v in value.split(",") if v.strip()]
+    elif not text and isinstance(value, list) and all(isinstance(v, str) for v in value):
+        names = list(value)
+    else:
+        raise SpecTypeError(f'{what}: expected skin tone names or "presets", got {value!r}')
+    if not names:
+        raise UsageError(f"{what}: empty")
+    if names == ["presets"]:
+        return SKIN_TONE_PRESETS
+    bad = [n for n in names if n not in skin.SKIN_TONES]
+    if bad:
+        raise UsageError(
+            f"{what}: unknown skin tone {bad[0]!r}; expected presets or some of "
+            f"{', '.join(skin.SKIN_TONES)}"
+        )
+    return tuple(dict.fromkeys(names))
+
+
 # Default widths in mm per wound type when "size_mm" is "default": this project's choice of
 # sizes seen on a face, not measured ranges (see docs/batch.md).
 DEFAULT_SIZES_MM = {
@@ -632,6 +659,7 @@ class Job:
     size_mm: dict | None = None  # wound type -> Choice of the width in mm (None: by level)
     max_faces: int = 50000  # a wound estimated to tag more faces is refused before its tag
     cycles: dict | None = None  # render options: adaptive, denoiser, persistent_data
+    skin_tones: tuple | None = None  # one drawn per wound set for its new wounds (None: none)
     view: int = 0  # which of the camera's views this job renders (1..views), 0 if one
     error: str | None = None  # a spec problem found while reading: the job fails when run
 
@@ -767,6 +795,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--name", metavar="NAME", help="wound name; later ones get .001, .002 ... (default Wound)"
     )
     wound.add_argument(
+        "--skin-tones",
+        metavar="NAMES",
+        dest="skin_tones",
+        help="draw one skin tone per wound set (an image and its views) from these, seeded "
+        "by --seed, for its new wounds: presets (I..VI) or e.g. I,III,V; one name fixes it. "
+        "A wound's own skin_tone in a spec wins; recorded in --meta and COCO",
+    )
+    wound.add_argument(
         "--unit-scale",
         metavar="M",
         dest="unit_scale",
@@ -897,6 +933,8 @@ def jobs_from_args(args, current_file: Path | None) -> list[Job]:
             head[key] = parse_point(getattr(args, key), "--" + key.replace("_", "-"), text=True)
     if args.size_mm is not None:
         head["size_mm"] = parse_sizes(args.size_mm, "--size-mm", text=True)
+    if args.skin_tones is not None:
+        head["skin_tones"] = parse_skin_tones(args.skin_tones, "--skin-tones", text=True)
     if args.max_faces is not None:
         if args.max_faces < 1:
             raise UsageError(f"--max-faces must be >= 1, got {args.max_faces}")
@@ -1125,6 +1163,10 @@ def jobs_from_spec(
             head["size_mm"] = parse_sizes(defaults["size_mm"], "defaults: size_mm", text=False)
         if "max_faces" in defaults:
             head["max_faces"] = _samples(defaults["max_faces"], "defaults: max_faces")
+        if "skin_tones" in defaults:
+            head["skin_tones"] = parse_skin_tones(
+                defaults["skin_tones"], "defaults: skin_tones", text=False
+            )
         if "cycles" in defaults:
             head["cycles"] = parse_cycles(defaults["cycles"], "defaults: cycles")
     except UsageError as e:
@@ -1206,6 +1248,8 @@ def _fill_job(job: Job, raw, base: Path) -> None:
         job.size_mm = parse_sizes(raw["size_mm"], "size_mm", text=False)
     if "max_faces" in raw:
         job.max_faces = _samples(raw["max_faces"], "max_faces")
+    if "skin_tones" in raw:
+        job.skin_tones = parse_skin_tones(raw["skin_tones"], "skin_tones", text=False)
     if "cycles" in raw:
         job.cycles = parse_cycles(raw["cycles"])
     if "resolution" in raw:

@@ -43,6 +43,7 @@ def image_entry(job: Job, meta: list[dict], instances: np.ndarray | None, camera
                         "type": m["type"],
                         "level": m["level"],
                         "existing": m["existing"],
+                        "skin_tone": m["skin_tone"],
                     },
                 }
             )

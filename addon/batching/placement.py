@@ -104,6 +104,21 @@ def head_regions(obj, job: Job) -> tuple[np.ndarray, dict] | None:
     return found, record
 
 
+def skin_tone(job: Job) -> str | None:
+    """With ``job.skin_tones``: the one skin tone of the job's wound set, drawn from its own
+    stream of the seed (so the other draws do not move, and a job's views share it)."""
+    if not job.skin_tones:
+        return None
+    return random.Random(f"skin tone:{job.seed}").choice(job.skin_tones)
+
+
+def _toned(s: dict, spec: WoundSpec | None, tone: str | None) -> dict:
+    """The wound set's drawn tone, unless the wound names its own ``skin_tone``."""
+    if tone is None or (spec is not None and "skin_tone" in spec.settings):
+        return s
+    return {**s, "skin_tone": tone}
+
+
 def add_wounds(job: Job, obj) -> list[dict]:
     """Place the listed wounds, then the random ones; returns one record per new wound."""
     rng = random.Random(job.seed)
@@ -181,7 +196,7 @@ def _listed(job: Job, obj, spec: WoundSpec, k: int, nf: int, rng: random.Random,
         raise JobError(
             f"{label}face {face} is out of range: {obj.name!r} has {nf} faces (0..{nf - 1})"
         )
-    s = _landed(resolve_settings(job, spec, rng), face, found)
+    s = _toned(_landed(resolve_settings(job, spec, rng), face, found), spec, skin_tone(job))
     s = sized(job, obj, mesh_bridge.MeshArrays(obj.data), face, s, rng)
     try:
         name = place(obj, face, s)
@@ -238,7 +253,7 @@ def scatter(job: Job, obj, arrays, rng: random.Random, found=None) -> list[dict]
         attempts += 1
         face = int(np.searchsorted(cumulative, rng.random() * total, side="right"))
         face = min(face, nf - 1)
-        s = _landed(resolve_settings(job, None, rng), face, found)
+        s = _toned(_landed(resolve_settings(job, None, rng), face, found), None, skin_tone(job))
         try:
             s = sized(job, obj, arrays, face, s, rng)
         except TooBig:

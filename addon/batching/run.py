@@ -153,6 +153,8 @@ def run_job(job: Job, state: dict, verbose: bool) -> tuple[int, list[Path], obje
                 json.loads(obj["wound_synthesis_regions"]) if job.regions is not None else None
             )
             doc["render_settings"] = {"samples": job.samples, "resolution": list(job.resolution)}
+            tone = placement.skin_tone(job)
+            doc["skin_tone"] = tone and {"drawn": tone, "from": list(job.skin_tones)}
             records.write_json(staged.temp(job.meta), doc)
         written = [target for _, target in staged.pending]
         staged.commit()
