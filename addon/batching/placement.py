@@ -104,6 +104,21 @@ def head_regions(obj, job: Job) -> tuple[np.ndarray, dict] | None:
     return found, record
 
 
+def skin_tone(job: Job) -> str | None:
+    """With ``job.skin_tones``: the one skin tone of the job's wound set, drawn from its own
+    stream of the seed (so the other draws do not move, and a job's views share it)."""
+    if not job.skin_tones:
+        return None
+    return random.Random(f"skin tone:{job.seed}").choice(job.skin_tones)
+
+
+def _toned(s: dict, spec: WoundSpec | None, tone: str | None) -> dict:
+    """The wound set's drawn tone, unless the wound names its own ``skin_tone``."""
+    if tone is None or (spec is not None and "skin_tone" in spec.settings):
+        return s
+    return {**s, "skin_tone": tone}
+
+
 def add_wounds(job: Job, obj) -> list[dict]:
     """Place the listed wounds, then the random ones; returns one record per new wound."""
     rng = random.Random(job.seed)
@@ -181,7 +196,7 @@ def _listed(job: Job, obj, spec: WoundSpec, k: int, nf: int, rng: random.Random,
         raise JobError(
             f"{label}face {face} is out of range: {obj.name!r} has {nf} faces (0..{nf - 1})"
         )
-    s = _landed(resolve_settings(job, spec, rng), face, found)
+    s = _toned(_landed(resolve_settings(job, spec, rng), face, found), spec, skin_tone(job))
     s = sized(job, obj, mesh_bridge.MeshArrays(obj.data), face, s, rng)
     try:
         name = place(obj, face, s)
@@ -238,7 +253,7 @@ def scatter(job: Job, obj, arrays, rng: random.Random, found=None) -> list[dict]
         attempts += 1
         face = int(np.searchsorted(cumulative, rng.random() * total, side="right"))
         face = min(face, nf - 1)
-        s = _landed(resolve_settings(job, None, rng), face, found)
+        s = _toned(_landed(resolve_settings(job, None, rng), face, found), None, skin_tone(job))
         try:
             s = sized(job, obj, arrays, face, s, rng)
         except TooBig:
@@ -286,3 +301,24 @@ def cut_depth_mm(obj, records: list[dict], meta: list[dict]) -> np.ndarray:
         verts, weights = mesh_bridge.group_members(obj, group.name)
         np.maximum.at(cut, verts, (weights * m["depth_mm"]).astype(np.float32))
     return cut
+
+
+def wound_mask(obj, records: list[dict]) -> np.ndarray:
+    """Per vertex, the wounds' outline: each wound's point attribute ``<name>_mask`` (1 inside
+    its outline, 0 on its halo and rim), the largest where two meet. The label pass labels a
+    pixel only where this, interpolated, is at least 0.5. A wound without the attribute (made
+    before the add-on wrote it) counts as 1 on its tagged faces' vertices: labelled whole."""
+    me = obj.data
+    mask = np.zeros(len(me.vertices), np.float32)
+    for r in records:
+        attr = me.attributes.get(wound.names(r["name"], 0)["mask"])
+        if attr is not None and attr.domain == "POINT" and attr.data_type == "FLOAT":
+            values = np.empty(len(me.vertices), np.float32)
+            attr.data.foreach_get("value", values)
+            np.maximum(mask, values, out=mask)
+            continue
+        offsets = mesh_bridge.read_offsets(me)
+        corner_face = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+        tagged = wound_levels(obj, r["name"]) >= 0
+        mask[mesh_bridge.read_corner_vert(me)[tagged[corner_face]]] = 1.0
+    return mask
