@@ -115,8 +115,8 @@ def main() -> None:
         return f"{np.median(xs):.3f} / {np.percentile(xs, 95):.3f}"
 
     print(
-        "| hard scan | tags | wound UV sigma1/sigma2 | free LSCM (the peer) | LSCM, rim on the square"
-        " | wound UV rim off the square's sides (largest per tag) |"
+        "| hard scan | tags | wound UV sigma1/sigma2 | free LSCM (the peer)"
+        " | LSCM, rim on the square | wound UV rim off the square's sides (largest per tag) |"
     )
     print("|---|---|---|---|---|---|")
     for kind, relief in (("head", 1.0), ("face", 1.0), ("face", 0.3), ("head", 0.0)):
