@@ -478,7 +478,7 @@ def _state(s: Settings, p: Plan) -> dict:
     }
 
 
-# Every state written in this session, per (mesh session_uid, wound name): stamp -> state,
+# Every state written in this Blender session, per (mesh session_uid, wound name): stamp -> state,
 # and the wound's material and image by name. An undo or redo may restore the object's wound
 # list to an older state than the one its mesh shows (or not at all: an Edit Mode undo
 # restores the mesh alone), so the entry's own history may lack the stamp on the mesh, or the
@@ -490,7 +490,7 @@ WRITTEN_MAX = 512  # states kept per wound (Blender keeps 32 undo steps by defau
 
 def _written(obj, w: str) -> dict:
     """``{"states": {stamp: state}, "top": highest stamp, "material": name, "albedo": name}``
-    of wound ``w`` on ``obj``'s mesh in this session (empty if none)."""
+    of wound ``w`` on ``obj``'s mesh in this Blender session (empty if none)."""
     return _WRITTEN.get((obj.data.session_uid, w), {})
 
 
@@ -511,7 +511,7 @@ def forget_written() -> None:
 def _stamp_for(entry, state: dict) -> int:
     """The stamp of a write leaving ``state``: that of an earlier write that left the same (so
     rewriting a wound unchanged changes nothing), else a new one, never given before in the
-    entry's history or in this session (an undo may have rolled the entry back)."""
+    entry's history or in this Blender session (an undo may have rolled the entry back)."""
     history = _history(entry)
     for key, old in history.items():
         if key != "top" and old == state:
@@ -1136,7 +1136,7 @@ def _show(obj, entry, face: int, stamp: int, record: dict) -> None:
 
 
 def _seed_layers(obj) -> list[str]:
-    """Names of the wounds whose ``W_seed`` layer the mesh holds (this session's wounds)."""
+    """Names of the wounds whose ``W_seed`` layer the mesh holds (this Blender session's wounds)."""
     if obj.mode == "EDIT":
         layers = mesh_bridge.edit_bmesh(obj.data).faces.layers.int.keys()
     else:
@@ -1152,7 +1152,7 @@ def reconcile(obj) -> None:
     wound list to an older state than the mesh):
 
     - a wound whose ``W_seed`` the mesh holds: its entry set to the settings recorded under
-      the stamp on its seed face (the entry's history, else this session's record), with its
+      the stamp on its seed face (the entry's history, else this Blender session's record), with its
       Displace modifier; an entry the undo took away (an undone Apply or Remove) made again;
     - an entry whose wound the mesh shows baked (``W_level`` but no ``W_seed``: an Apply the
       redo brought back) or not at all (the undo went back before the wound): dropped with
