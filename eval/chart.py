@@ -54,6 +54,16 @@ def triangles(offsets: np.ndarray, corners: np.ndarray) -> np.ndarray:
     return np.asarray(tris, dtype=np.int64)
 
 
+def region_triangles(tag, offsets: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Fan triangles of a tag's faces as indices into ``tag.vertices``, (T, 3)."""
+    verts = np.asarray(tag.vertices)
+    tris = []
+    for f in tag.faces:
+        vs = np.searchsorted(verts, corners[offsets[f] : offsets[f + 1]])
+        tris += [(vs[0], vs[j], vs[j + 1]) for j in range(1, len(vs) - 1)]
+    return np.asarray(tris)
+
+
 def read_obj(path: pathlib.Path):
     v, faces = [], []
     for line in path.read_text().splitlines():
@@ -275,16 +285,9 @@ def evaluate(name, arrays, seeds: int, rng: np.random.Generator) -> dict:
             rows["area"].append(float(a / box))
         rows["order"].append(projected_order_faults(P, lambda f: np.asarray(face_vertices(f)), tag))
         # The wound UV.
-        local = np.searchsorted(verts, np.concatenate([face_vertices(f) for f in tag.faces]))
-        sizes = np.array([len(face_vertices(f)) for f in tag.faces])
-        lt = []
-        at = 0
-        for k in sizes:
-            lt += [(local[at], local[at + j], local[at + j + 1]) for j in range(1, k - 1)]
-            at += k
-        sig, flips = sigma_ratio(P[verts], np.asarray(tag.vertex_uv, np.float64), np.asarray(lt))
+        lt = region_triangles(tag, offsets, corners)
+        sig, flips = sigma_ratio(P[verts], np.asarray(tag.vertex_uv, np.float64), lt)
         rows["sigma"].append(sig)
-        lt = np.asarray(lt)
         rows["floor"].append(sigma_ratio(P[verts], free_lscm(P[verts], lt), lt)[0])
         rows["flips"].append(flips)
     return rows

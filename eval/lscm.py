@@ -109,7 +109,7 @@ def square_lscm(P: np.ndarray, tris: np.ndarray, near: np.ndarray) -> np.ndarray
 def main() -> None:
     import meshtag
 
-    from .chart import sigma_ratio
+    from .chart import region_triangles, sigma_ratio
 
     def q(xs):
         return f"{np.median(xs):.3f} / {np.percentile(xs, 95):.3f}"
@@ -133,11 +133,7 @@ def main() -> None:
             if tag.stats["swallowed_component"] or len(tag.faces) < 20:
                 continue
             verts = np.asarray(tag.vertices)
-            tris = []
-            for f in tag.faces:
-                vs = np.searchsorted(verts, corners[offsets[f] : offsets[f + 1]])
-                tris += [(vs[0], vs[j], vs[j + 1]) for j in range(1, len(vs) - 1)]
-            tris = np.asarray(tris)
+            tris = region_triangles(tag, offsets, corners)
             local, uv = P[verts], np.asarray(tag.vertex_uv, np.float64)
             maps = (uv, free_lscm(local, tris), square_lscm(local, tris, uv))
             for row, mapped in zip(rows[:3], maps, strict=True):
