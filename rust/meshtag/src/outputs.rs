@@ -413,40 +413,9 @@ fn mean_value_embedding(
             }
         }
     }
-    // The interior: sum_j w_ij (x_i - x_j) = 0, one sparse LU factorisation (the weights are
-    // not symmetric), both coordinates at once.
-    let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
-    let mut index = vec![u32::MAX; n];
-    for (k, &v) in interior.iter().enumerate() {
-        index[v] = k as u32;
-    }
-    let m = interior.len();
-    if m > 0 {
-        let mut triplets: Vec<Triplet<u32, u32, f64>> = Vec::with_capacity(7 * m);
-        let mut rhs = Mat::<f64>::zeros(m, 2);
-        for (k, &i) in interior.iter().enumerate() {
-            let total: f64 = weights[i].iter().map(|e| e.1).sum();
-            triplets.push(Triplet::new(k as u32, k as u32, 1.0));
-            for &(j, w) in &weights[i] {
-                let share = w / total;
-                match index[j as usize] {
-                    u32::MAX => {
-                        rhs[(k, 0)] += share * uv[j as usize].x;
-                        rhs[(k, 1)] += share * uv[j as usize].y;
-                    }
-                    col => triplets.push(Triplet::new(k as u32, col, -share)),
-                }
-            }
-        }
-        let matrix = SparseColMat::<u32, f64>::try_new_from_triplets(m, m, &triplets).ok()?;
-        let lu = matrix.sp_lu().ok()?;
-        lu.solve_in_place(rhs.as_mut());
-        for (k, &v) in interior.iter().enumerate() {
-            uv[v] = DVec2::new(rhs[(k, 0)], rhs[(k, 1)]);
-        }
-        if !uv.iter().all(|p| p.is_finite()) {
-            return None;
-        }
+    // Not symmetric: w_ij and w_ji come from the angles at i and at j.
+    if !harmonic_interior(&mut uv, boundary, |i| &weights[i], false) {
+        return None;
     }
     faces.iter().all(|p| signed_area(&uv, p) > 0.0).then_some(uv)
 }
@@ -642,10 +611,25 @@ fn tutte_on_circle(
         let a = std::f64::consts::TAU * t;
         uv[v as usize] = DVec2::new(0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin());
     }
-    // L x = b for the interior (uniform weights, both coordinates at once): one sparse
-    // Cholesky factorisation (L is symmetric positive definite with the rim fixed).
-    let mut index = vec![u32::MAX; n];
+    let uniform: Vec<Vec<(u32, f64)>> =
+        neighbours.iter().map(|list| list.iter().map(|&w| (w, 1.0)).collect()).collect();
+    harmonic_interior(uv, boundary, |v| &uniform[v], true)
+}
+
+/// Solves `sum_j w_ij (x_i - x_j) = 0` at every vertex not on the `boundary` (both UV
+/// coordinates at once, the boundary's `uv` given), `rows(i)` listing `(j, w_ij)`: one sparse
+/// factorisation, Cholesky where the weights are `symmetric` (then the matrix is symmetric
+/// positive definite with the rim fixed), LU otherwise. `false` if it fails or the result is
+/// not finite.
+fn harmonic_interior<'w>(
+    uv: &mut [DVec2],
+    boundary: &[bool],
+    rows: impl Fn(usize) -> &'w [(u32, f64)],
+    symmetric: bool,
+) -> bool {
+    let n = uv.len();
     let interior: Vec<usize> = (0..n).filter(|&v| !boundary[v]).collect();
+    let mut index = vec![u32::MAX; n];
     for (k, &v) in interior.iter().enumerate() {
         index[v] = k as u32;
     }
@@ -653,24 +637,35 @@ fn tutte_on_circle(
     if m == 0 {
         return true;
     }
-    let mut triplets: Vec<Triplet<u32, u32, f64>> = Vec::with_capacity(4 * m);
+    let mut triplets: Vec<Triplet<u32, u32, f64>> = Vec::with_capacity(7 * m);
     let mut rhs = Mat::<f64>::zeros(m, 2);
-    for (k, &v) in interior.iter().enumerate() {
-        triplets.push(Triplet::new(k as u32, k as u32, neighbours[v].len() as f64));
-        for &w in &neighbours[v] {
-            match index[w as usize] {
+    for (k, &i) in interior.iter().enumerate() {
+        let row = k as u32;
+        triplets.push(Triplet::new(row, row, rows(i).iter().map(|e| e.1).sum()));
+        for &(j, w) in rows(i) {
+            match index[j as usize] {
                 u32::MAX => {
-                    rhs[(k, 0)] += uv[w as usize].x;
-                    rhs[(k, 1)] += uv[w as usize].y;
+                    rhs[(k, 0)] += w * uv[j as usize].x;
+                    rhs[(k, 1)] += w * uv[j as usize].y;
                 }
-                j if j > k as u32 => triplets.push(Triplet::new(j, k as u32, -1.0)),
-                _ => {}
+                // The lower triangle only, for the Cholesky factorisation.
+                col if symmetric && col < row => {}
+                col => triplets.push(Triplet::new(
+                    if symmetric { col } else { row },
+                    if symmetric { row } else { col },
+                    -w,
+                )),
             }
         }
     }
     let Ok(matrix) = SparseColMat::<u32, f64>::try_new_from_triplets(m, m, &triplets) else { return false };
-    let Ok(llt) = matrix.sp_cholesky(Side::Lower) else { return false };
-    llt.solve_in_place(rhs.as_mut());
+    if symmetric {
+        let Ok(llt) = matrix.sp_cholesky(Side::Lower) else { return false };
+        llt.solve_in_place(rhs.as_mut());
+    } else {
+        let Ok(lu) = matrix.sp_lu() else { return false };
+        lu.solve_in_place(rhs.as_mut());
+    }
     for (k, &v) in interior.iter().enumerate() {
         uv[v] = DVec2::new(rhs[(k, 0)], rhs[(k, 1)]);
     }
