@@ -80,3 +80,30 @@ fn several_components_level_one_is_ordered() {
     println!("hit_boundary {}", tag.hit_boundary);
     tag.check(&topo).unwrap();
 }
+
+/// Hard-scan tags whose wound UV came out far from conformal (area-weighted sigma1 / sigma2
+/// 64, 171 and 165) though nothing folded: the local repair of the conformal map's few folds
+/// relaxed rim vertices to the mean of their neighbours, which flattens a rim face of two
+/// neighbours and cascades into the re-embedding on a circle (the first) or leaves a map
+/// squeezed round the repair (the other two). The repair now holds the rim first; its rim
+/// rule keeps a rim corner similar to the one in space; the mean-value re-embedding gives an
+/// edge of coincident vertices a weight instead of a NaN. (Level 9 from the first face is
+/// still re-embedded whole, sigma1 / sigma2 about 58: its last fold sits at a rim notch the
+/// relaxation converges into.)
+#[test]
+fn repaired_wound_uvs_stay_near_conformal_on_hard_scans() {
+    use meshtag::synth::{HardScanKind, HardScanOptions, hard_scan};
+    for (kind, seed, face, level) in [
+        (HardScanKind::Head, 1, 1667, 8),
+        (HardScanKind::Head, 2, 10_889, 8),
+        (HardScanKind::Face, 3, 8752, 12),
+    ] {
+        let s = hard_scan(&HardScanOptions { seed, kind, target_faces: 30_000, ..Default::default() });
+        let topo = meshtag::Topology::new(s.positions, s.offsets, s.corners).expect("valid scan");
+        let tag = topo.tag(face, level, &TagOptions::default()).unwrap();
+        tag.check(&topo).unwrap();
+        let sigma = tag.uv_distortion(&topo);
+        println!("{kind:?} {seed} face {face} level {level}: sigma1/sigma2 {sigma:.3}, {:?}", tag.stats.uv);
+        assert!(sigma < 2.0 && !tag.stats.uv.circle, "{kind:?} {seed} face {face} level {level}: {sigma}");
+    }
+}

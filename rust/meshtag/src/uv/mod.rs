@@ -92,8 +92,8 @@ pub(crate) fn wound_uv(
     // a skewed box): a long wound's UV is stretched by its aspect only.
     let conformal = conformal_uv(faces, positions, chart, &rim).and_then(|c| {
         let mut c: Vec<DVec2> = c.into_iter().map(&onto_square).collect();
-        let repair = flip_free_uv(faces, positions, &mut c, &edges, &rim);
-        (folded(&c) == 0).then(|| (conformal_distortion(faces, positions, &c), c, repair))
+        let (repair, fold_free) = flip_free_uv(faces, positions, &mut c, &edges, &rim);
+        fold_free.then(|| (conformal_distortion(faces, positions, &c), c, repair))
     });
     if let Some((d, c, repair)) = conformal.filter(|(d, _, _)| *d < chart_distortion) {
         debug_assert!(d.is_finite());
@@ -107,9 +107,10 @@ pub(crate) fn wound_uv(
         .map(|sq| (conformal_distortion(faces, positions, &sq), sq));
     let mut best = chart_distortion;
     if chart_folded > 0 && square.as_ref().is_none_or(|(d, _)| *d > SQUARE_UV_GOOD) {
-        report = flip_free_uv(faces, positions, &mut uv, &edges, &rim);
+        let fold_free;
+        (report, fold_free) = flip_free_uv(faces, positions, &mut uv, &edges, &rim);
         // a repair that still folds loses to any square map, which folds nothing
-        best = if folded(&uv) == 0 { conformal_distortion(faces, positions, &uv) } else { f64::INFINITY };
+        best = if fold_free { conformal_distortion(faces, positions, &uv) } else { f64::INFINITY };
     }
     if let Some((d, sq)) = square.filter(|(d, _)| *d < best) {
         debug_assert!(d.is_finite());

@@ -10,27 +10,31 @@ use rustc_hash::FxHashMap;
 use super::{UvRepair, boundary_loop, conformal_distortion, folds};
 
 /// Makes the wound UV of a disk-shaped region flip-free. Where the chart folds (a region that
-/// wraps round a nose by more than about 110 degrees), the vertices of the folded faces (rim
-/// vertices included) are relaxed towards the mean of their neighbours (Tutte's uniform
-/// weights), widening the neighbourhood ring by ring until no face is folded; if that fails, the whole region is re-embedded with
-/// its boundary on a circle (by arc length), which is one-to-one by Floater's theorem for a
-/// triangulated disk (polygons are fan-triangulated). `faces` are the region's faces as local
+/// wraps round a nose by more than about 110 degrees), the vertices of the folded faces are
+/// relaxed, widening the neighbourhood ring by ring until no face is folded: first with the rim
+/// held (interior vertices to the mean of their neighbours, Tutte's uniform weights), then with
+/// the rim free too (a rim vertex also towards where its corners, set similar to the ones in
+/// space, put it); if that fails, the whole region is re-embedded (mean-value weights on a
+/// squircle, then uniform ones on a circle, by arc length), which is one-to-one by Floater's
+/// theorem for a triangulated disk (polygons are fan-triangulated). `faces` are the region's faces as local
 /// vertex lists; `uv` is changed in place; `edges` and `rim` are the region's
-/// [`super::edge_counts`] and [`super::rim_of`]. O(region · iterations).
+/// [`super::edge_counts`] and [`super::rim_of`]. Returns what was done and whether `uv` now
+/// folds nothing. O(region · iterations).
 pub(crate) fn flip_free_uv(
     faces: &[Vec<u32>],
     positions: &[DVec3],
     uv: &mut [DVec2],
     edges: &FxHashMap<(u32, u32), u32>,
     rim: &[bool],
-) -> UvRepair {
+) -> (UvRepair, bool) {
     let flipped = faces.iter().filter(|p| folds(uv, p)).count() as u32;
     if flipped == 0 {
-        return UvRepair::default();
+        return (UvRepair::default(), true);
     }
     let before = uv.to_vec();
     let report = unfold_uv(faces, positions, uv, edges, rim, flipped);
-    if faces.iter().all(|p| !folds(uv, p)) {
+    let fold_free = faces.iter().all(|p| !folds(uv, p));
+    if fold_free {
         // The repair bends the map where it folded (uniform weights, or a fixed boundary):
         // polish it back towards conformal where it moved vertices and a few rings round,
         // the rim held so that the UV still fills the box.
@@ -45,9 +49,9 @@ pub(crate) fn flip_free_uv(
             near = wider;
         }
         let movable: Vec<bool> = (0..uv.len()).map(|v| near[v] && !rim[v]).collect();
-        conformal_polish(faces, positions, uv, &movable, POLISH_SWEEPS);
+        conformal_polish(faces, positions, uv, &movable, POLISH_SWEEPS); // keeps it fold-free
     }
-    report
+    (report, fold_free)
 }
 
 /// Sweeps of [`conformal_polish`] after a repair, and the rings round the repaired vertices it
@@ -79,36 +83,105 @@ fn unfold_uv(
     for list in &mut neighbours {
         list.sort_unstable(); // deterministic sweeps
     }
-    let relax = |uv: &mut [DVec2], free: &[u32], sweeps: usize| {
-        for _ in 0..sweeps {
-            for &v in free {
-                let nb = &neighbours[v as usize];
-                uv[v as usize] = nb.iter().map(|&w| uv[w as usize]).sum::<DVec2>() / nb.len() as f64;
+    // A rim vertex's faces as seen from it: (previous, next) polygon neighbours and where it
+    // sits on the chord between them in space: `at + across * right_perp(chord)` in the plane
+    // makes its corner similar to the one in space and on the face's side of the chord.
+    let mut rim_corners: FxHashMap<u32, Vec<(u32, u32, f64, f64)>> = FxHashMap::default();
+    for p in faces {
+        let k = p.len();
+        for j in 0..k {
+            let (v, prev, next) = (p[j], p[(j + k - 1) % k], p[(j + 1) % k]);
+            if !boundary[v as usize] {
+                continue;
             }
-        }
-    };
-    // Local repair: the interior vertices of the folded faces, widened ring by ring.
-    let original: Vec<DVec2> = uv.to_vec();
-    let mut in_free = vec![false; n];
-    let mut free: Vec<u32> = Vec::new();
-    // Folds sit mostly at the rim of a region that wraps round a nose: rim vertices may move
-    // too (towards their neighbours, which pulls the rim in where it folded over).
-    for p in faces.iter().filter(|p| folds(uv, p)) {
-        for &v in p {
-            if !std::mem::replace(&mut in_free[v as usize], true) {
-                free.push(v);
+            let (a, b) = (positions[prev as usize], positions[next as usize]);
+            let (chord, to_v) = (b - a, positions[v as usize] - a);
+            let square = chord.length_squared();
+            let across = chord.cross(to_v).length() / square;
+            if square > 0.0 && across.is_finite() && across > 0.0 {
+                rim_corners.entry(v).or_default().push((prev, next, chord.dot(to_v) / square, across));
             }
         }
     }
-    for _ in 0..LOCAL_ROUNDS {
-        free.sort_unstable();
-        relax(uv, &free, LOCAL_SWEEPS);
-        if flipped_faces(uv) == 0 {
-            report.moved = free.len() as u32;
+    // Interior vertices go to the mean of their neighbours (Tutte's uniform weights); rim
+    // vertices to the mean of the places their faces' corners, set similar on the chord
+    // between their neighbours, give them: the mean of the neighbours would lay a rim vertex
+    // with two neighbours on their chord, flattening its face.
+    let relax = |uv: &mut [DVec2], free: &[u32], sweeps: usize| {
+        for _ in 0..sweeps {
+            for &v in free {
+                let corners = rim_corners.get(&v).filter(|_| boundary[v as usize]);
+                let nb = &neighbours[v as usize];
+                let mean = nb.iter().map(|&w| uv[w as usize]).sum::<DVec2>() / nb.len() as f64;
+                uv[v as usize] = match corners {
+                    Some(corners) => {
+                        let similar = corners
+                            .iter()
+                            .map(|&(prev, next, at, across)| {
+                                let (a, b) = (uv[prev as usize], uv[next as usize]);
+                                let chord = b - a;
+                                a + at * chord + across * DVec2::new(chord.y, -chord.x)
+                            })
+                            .sum::<DVec2>()
+                            / corners.len() as f64;
+                        0.5 * (similar + mean)
+                    }
+                    None => mean,
+                };
+            }
+        }
+    };
+    // Local repair: the vertices of the folded faces, widened ring by ring, relaxed towards
+    // their neighbours. First with the rim held: a rim vertex pulled to the mean of its
+    // neighbours folds the faces it has (a rim vertex of two neighbours lands on their chord),
+    // so a fold inside the region (a flat face of fine relief) is mended by the interior
+    // round it alone. Where that does not suffice, the rim moves too: folds of a region that
+    // wraps round a nose sit mostly at the rim, and pulling it in unfolds them.
+    let original: Vec<DVec2> = uv.to_vec();
+    // `Ok(moved)` once nothing folds, `Err(moved)` if the widest free set still folds a face.
+    let local = |uv: &mut [DVec2], rim_moves: bool| -> Result<usize, usize> {
+        let movable = |v: u32| rim_moves || !boundary[v as usize];
+        let mut in_free = vec![false; n];
+        let mut free: Vec<u32> = Vec::new();
+        for p in faces.iter().filter(|p| folds(uv, p)) {
+            for &v in p.iter().filter(|&&v| movable(v)) {
+                if !std::mem::replace(&mut in_free[v as usize], true) {
+                    free.push(v);
+                }
+            }
+        }
+        for _ in 0..LOCAL_ROUNDS {
+            free.sort_unstable();
+            relax(uv, &free, LOCAL_SWEEPS);
+            if flipped_faces(uv) == 0 {
+                return Ok(free.len());
+            }
+            let ring: Vec<u32> = free
+                .iter()
+                .flat_map(|&v| neighbours[v as usize].iter().copied())
+                .filter(|&w| movable(w))
+                .collect();
+            for w in ring {
+                if !std::mem::replace(&mut in_free[w as usize], true) {
+                    free.push(w);
+                }
+            }
+        }
+        Err(free.len())
+    };
+    let mut moved = local(uv, false);
+    if moved.is_err() {
+        uv.copy_from_slice(&original);
+        moved = local(uv, true);
+    }
+    let moved = match moved {
+        Err(moved) => moved,
+        Ok(moved) => {
+            report.moved = moved as u32;
             // Where the relaxation moved a real share of the region, the mean-value embedding
             // may be closer to conformal: keep the better one. A few moved vertices (a sliver)
             // are not worth a global solve.
-            let worth_it = free.len() * 10 > n;
+            let worth_it = moved * 10 > n;
             if let Some(mapped) =
                 worth_it.then(|| mean_value_embedding(faces, positions, boundary, edges, &original)).flatten()
             {
@@ -122,13 +195,7 @@ fn unfold_uv(
             }
             return report;
         }
-        let ring: Vec<u32> = free.iter().flat_map(|&v| neighbours[v as usize].iter().copied()).collect();
-        for w in ring {
-            if !std::mem::replace(&mut in_free[w as usize], true) {
-                free.push(w);
-            }
-        }
-    }
+    };
     // Global: Tutte embedding with the boundary loop on a circle. Impossible for a region
     // that is not consistently oriented: then the local relaxation is the best there is.
     let relaxed: Vec<DVec2> = uv.to_vec();
@@ -146,7 +213,7 @@ fn unfold_uv(
         report.moved = n as u32;
     } else {
         uv.copy_from_slice(&relaxed);
-        report.moved = free.len() as u32;
+        report.moved = moved as u32;
     }
     report
 }
@@ -197,7 +264,16 @@ fn mean_value_embedding(
         uv[v as usize] = centre + 0.5 * r * DVec2::new(cos, sin);
     }
     // Mean-value weights from the 3-D angles: w_ij += tan(a/2) / |e_ij| for each face angle a
-    // at i next to edge ij. Positive (clamped), so the map is a convex combination.
+    // at i next to edge ij. Positive (clamped), so the map is a convex combination. An edge of
+    // two coincident vertices (a zero-area face of a scan) has no angle: it counts as a right
+    // angle, its length as a thousandth of the region's mean edge (not zero: the weight would
+    // swamp the solve).
+    let (mut total, mut count) = (0.0, 0usize);
+    for &(a, b) in edges.keys() {
+        total += positions[a as usize].distance(positions[b as usize]);
+        count += 1;
+    }
+    let shortest = 1e-3 * total / count.max(1) as f64;
     let mut weights: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
     for p in faces {
         let k = p.len();
@@ -207,9 +283,11 @@ fn mean_value_embedding(
                 continue;
             }
             let (a, b) = (positions[prev as usize] - positions[i], positions[next as usize] - positions[i]);
-            let half_tan = (a.angle_between(b) / 2.0).tan().clamp(1e-6, 1e6);
+            let angle = a.angle_between(b);
+            let angle = if angle.is_finite() { angle } else { std::f64::consts::FRAC_PI_2 };
+            let half_tan = (angle / 2.0).tan().clamp(1e-6, 1e6);
             for (w, e) in [(prev, a), (next, b)] {
-                let wij = half_tan / e.length().max(1e-12);
+                let wij = half_tan / e.length().max(shortest).max(1e-300);
                 match weights[i].iter_mut().find(|(x, _)| *x == w) {
                     Some(entry) => entry.1 += wij,
                     None => weights[i].push((w, wij)),
