@@ -2,7 +2,7 @@
 //! [`square_uv`] (harmonic, the rim on the square's sides); see the module above.
 
 use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Mat, Side, c64};
 use glam::{DVec2, DVec3};
 use rustc_hash::FxHashMap;
@@ -53,9 +53,10 @@ pub(crate) fn conformal_uv(
     // `s_x - t_y`, its imaginary part `s_y + t_x`. The energy `A |sum_k c_k u_k|^2` is then a
     // Hermitian form, and the whole system is one `n x n` complex Hermitian positive definite
     // matrix: the same minimiser as the real `2n x 2n` one, with a quarter of the entries to
-    // order and factor. Entries of the lower triangle (row >= column); faer sums duplicates.
-    let mut triplets: Vec<Triplet<u32, u32, c64>> = Vec::with_capacity(faces.len() * 8 + n);
-    let mut diag = vec![0.0f64; n];
+    // order and factor. The lower triangle (row >= column) is assembled straight into
+    // compressed columns: its pattern from the kept triangles' edges and the diagonal, then
+    // each triangle's entries added where they fall.
+    let mut kept: Vec<([u32; 3], [c64; 3], f64)> = Vec::with_capacity(faces.len() * 2);
     for t in fan() {
         let [a, b, c] = t.map(|v| positions[v as usize]);
         let (e, f) = (b - a, c - a);
@@ -72,18 +73,45 @@ pub(crate) fn conformal_uv(
         let (s01, s11) = (f.dot(x), f.dot(y));
         let (i00, i01, i11) = (1.0 / s00, -s01 / (s00 * s11), 1.0 / s11);
         let grad = [c64::new(-i00, -(i01 + i11)), c64::new(i00, i01), c64::new(0.0, i11)];
-        let w = 0.5 * twice;
+        kept.push((t, grad, 0.5 * twice));
+    }
+    // (column, row) pairs, column-major once sorted.
+    let mut pattern: Vec<u64> = Vec::with_capacity(kept.len() * 3 + n);
+    pattern.extend((0..n as u64).map(|v| v << 32 | v));
+    for (t, _, _) in &kept {
+        for (i, j) in [(0, 1), (1, 2), (2, 0)] {
+            let (lo, hi) = (t[i].min(t[j]), t[i].max(t[j]));
+            pattern.push(u64::from(lo) << 32 | u64::from(hi));
+        }
+    }
+    pattern.sort_unstable();
+    pattern.dedup();
+    let mut col_ptr = vec![0u32; n + 1];
+    for &key in &pattern {
+        col_ptr[(key >> 32) as usize + 1] += 1;
+    }
+    for c in 0..n {
+        col_ptr[c + 1] += col_ptr[c];
+    }
+    let row_idx: Vec<u32> = pattern.iter().map(|&key| key as u32).collect();
+    let at = |row: u32, col: u32| -> usize {
+        let (from, to) = (col_ptr[col as usize] as usize, col_ptr[col as usize + 1] as usize);
+        from + row_idx[from..to].partition_point(|&r| r < row)
+    };
+    let mut values = vec![c64::new(0.0, 0.0); row_idx.len()];
+    let mut diag = vec![0.0f64; n];
+    for (t, grad, w) in &kept {
         for i in 0..3 {
             for j in 0..3 {
                 let (row, col) = (t[i], t[j]);
                 if row < col || (row == col && i != j) {
                     continue;
                 }
-                let value = grad[i].conj() * grad[j] * w;
+                let value = grad[i].conj() * grad[j] * *w;
                 if i == j {
                     diag[row as usize] += value.re;
                 }
-                triplets.push(Triplet::new(row, col, value));
+                values[at(row, col)] += value;
             }
         }
     }
@@ -96,10 +124,11 @@ pub(crate) fn conformal_uv(
     let mut rhs = Mat::<c64>::zeros(n, 1);
     for v in 0..n {
         let pull = mean * (ANCHOR_PULL + if rim[v] { RIM_PULL } else { 0.0 });
-        triplets.push(Triplet::new(v as u32, v as u32, c64::new(pull, 0.0)));
+        values[col_ptr[v] as usize] += c64::new(pull, 0.0); // the diagonal leads its column
         rhs[(v, 0)] = c64::new(pull * chart[v].x, pull * chart[v].y);
     }
-    let matrix = SparseColMat::<u32, c64>::try_new_from_triplets(n, n, &triplets).ok()?;
+    let symbolic = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+    let matrix = SparseColMatRef::new(symbolic, &values);
     let llt = matrix.sp_cholesky(Side::Lower).ok()?;
     llt.solve_in_place(rhs.as_mut());
     let uv: Vec<DVec2> = (0..n).map(|v| DVec2::new(rhs[(v, 0)].re, rhs[(v, 0)].im)).collect();
