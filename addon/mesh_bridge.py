@@ -50,6 +50,7 @@ _STATS = {
     "spot_checked": 0,
     "spot_check_failed": 0,
     "tags_reused": 0,
+    "retuned": 0,  # sidebar changes that rewrote the look alone (``wound._retune``)
 }
 # mesh key -> the cached MeshData the edit BMesh is known to equal (no geometry update since)
 _TRUSTED: dict[int, MeshData] = {}
@@ -210,9 +211,13 @@ def _uninstall() -> None:
             handlers.remove(fn)
 
 
-def _edit_counts(mesh) -> tuple[int, int]:
+def edit_counts(mesh) -> tuple[int, int]:
+    """The edit BMesh's vertex and face counts (O(1))."""
     bm = edit_bmesh(mesh)
     return len(bm.verts), len(bm.faces)
+
+
+_edit_counts = edit_counts
 
 
 def trust(obj, md: MeshData) -> None:
@@ -587,8 +592,12 @@ class MeshWriter:
         write_face_int(self.mesh, name, arr)
         self._ints[name] = arr
 
-    def set_face_levels(self, name, face_level, prev_faces, faces, levels):
-        write_face_int(self.mesh, name, face_level)
+    def set_face_levels(self, name, face_level, prev_faces, faces, levels, shown=None):
+        """``shown``: the levels the attribute holds now, if known (nothing is written when
+        they are the same)."""
+        same = shown is not None and np.array_equal(shown, face_level)
+        if not same or name not in self.mesh.attributes:
+            write_face_int(self.mesh, name, face_level)
         self._ints[name] = np.asarray(face_level, dtype=np.int32)
 
     def set_seed(self, name, old_seed, seed, stamp):
@@ -682,13 +691,18 @@ class EditMeshWriter:
         for f, v in zip(np.asarray(faces).tolist(), np.asarray(values).tolist(), strict=True):
             bfaces[f][layer] = v
 
-    def set_face_levels(self, name, face_level, prev_faces, faces, levels):
+    def set_face_levels(self, name, face_level, prev_faces, faces, levels, shown=None):
+        """``shown``: the levels (F,) the layer holds now, if known: only the faces whose
+        level differs are written."""
         self.ensure_face_layers({name: -1})
         layer = self.bm.faces.layers.int.get(name)
         bfaces = self.bm.faces
         leaving = np.setdiff1d(prev_faces, faces)
         for f in leaving.tolist():
             bfaces[f][layer] = -1
+        if shown is not None:
+            differs = shown[faces] != levels
+            faces, levels = faces[differs], levels[differs]
         for f, lvl in zip(faces.tolist(), levels.tolist(), strict=True):
             bfaces[f][layer] = lvl
 

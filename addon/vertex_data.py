@@ -7,11 +7,23 @@ from __future__ import annotations
 import numpy as np
 
 
+def has_point_floats(writer, name: str) -> bool:
+    """Whether the mesh has FLOAT point attribute ``name`` (the edit BMesh's float layer)."""
+    bm = getattr(writer, "bm", None)
+    if bm is not None:
+        return bm.verts.layers.float.get(name) is not None
+    attr = writer.mesh.attributes.get(name)
+    return attr is not None and attr.domain == "POINT" and attr.data_type == "FLOAT"
+
+
 def set_point_floats(writer, name: str, old: np.ndarray, new: np.ndarray, values) -> None:
     """Make FLOAT point attribute ``name`` hold ``values`` on vertices ``new`` and 0 on the
-    vertices ``old`` that leave (created, 0 elsewhere, if missing)."""
+    vertices ``old`` that leave (created, 0 elsewhere, if missing); the other vertices keep
+    their values, and nothing is written when there is nothing to set."""
     values = np.asarray(values, dtype=np.float32)
     gone = np.setdiff1d(old, new)
+    if not len(gone) and not len(new) and has_point_floats(writer, name):
+        return
     bm = getattr(writer, "bm", None)
     if bm is not None:  # Edit Mode
         layers = bm.verts.layers.float

@@ -29,7 +29,7 @@ import contextlib
 import json
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
@@ -231,6 +231,13 @@ class Plan:
     mask: np.ndarray | None = None  # float32, inside the outline (``shape.outline``)
     halo: np.ndarray | None = None  # float32, the erythema / bruise round it
     settings: Settings | None = None  # what it was planned for
+    # what the weights are drawn from (``look_weights``), per vertex of ``vertices``: its
+    # level, its chart coordinates, whether it is on the rim; the tag and its ``step``
+    vertex_levels: np.ndarray | None = None
+    vertex_uv: np.ndarray | None = None
+    rim: np.ndarray | None = None
+    tag: object = None
+    step: float | str | None = None
 
 
 CHECK_ENV = "WOUND_SYNTHESIS_CHECK"
@@ -398,6 +405,11 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
         mask,
         halo,
         s,
+        vlev,
+        vuv,
+        rim,
+        tag,
+        step,
     )
 
 
@@ -664,6 +676,9 @@ class Last:
     levels: np.ndarray
     md: object
     seed: int
+    plan: Plan | None = None  # the plan it wrote (valid while the topology is ``md``)
+    stamp: int = 0  # the stamp it left on ``seed``
+    albedo: object = None  # the albedo image it gave the material
 
 
 # Last written state per (mesh, wound). Cleared on undo/redo/load (the BMesh may then hold
@@ -683,6 +698,10 @@ class Prev:
     levels: np.ndarray  # int64
     exact: bool  # the groups hold exactly these faces' vertices (no topology edit since)
     seed: int | None  # the face carrying the stamp, if known (Edit Mode)
+    # the plan the mesh shows (the last write's, on this topology, over these faces): its
+    # per-level vertices and weights stand for reading them back, and a write sets only
+    # the weights and values that differ from it
+    plan: Plan | None = None
 
 
 def _new_prev() -> Prev:
@@ -708,7 +727,10 @@ def _previous(obj, w: str, md) -> Prev:
     faces = np.flatnonzero(prev >= 0)
     last = _LAST.get((obj.data.session_uid, w))
     exact = last is not None and _same_connectivity(last.md, md)
-    return Prev(faces, prev[faces].astype(np.int64), exact, None)
+    shown = None
+    if exact and last.plan is not None and last.md is md:
+        shown = last.plan if np.array_equal(last.plan.face_level, prev) else None
+    return Prev(faces, prev[faces].astype(np.int64), exact, None, shown)
 
 
 def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | None = None):
@@ -733,8 +755,12 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     n = names(w, p.levels_reached)
     writer.ensure_face_layers({n["level_attr"]: -1, n["saved"]: -1, n["seed"]: 0})
     prev_faces, prev_levels = prev.faces, prev.levels
+    # the plan the mesh shows, on this topology: what the wound holds now, without reading it
+    shown = prev.plan if prev.plan is not None and prev.plan.md is md else None
 
     def old_vertices(mask):
+        if shown is not None:
+            return shown.vertices
         return mesh_bridge.vertices_of_faces(md, prev_faces[mask])
 
     old_by_level = None  # the old members of each level group, read once when first needed
@@ -752,7 +778,12 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
             old = everything
         else:
             if old_by_level is None:
-                old_by_level = mesh_bridge.vertices_by_level(md, prev_faces, prev_levels, made + 1)
+                if shown is not None and len(shown.level_vertices) == made + 1:
+                    old_by_level = shown.level_vertices
+                else:
+                    old_by_level = mesh_bridge.vertices_by_level(
+                        md, prev_faces, prev_levels, made + 1
+                    )
             old = old_by_level[lvl]
         writer.set_group(vg, old, new)
     for lvl in range(p.levels_reached + 1, made + 1):  # levels the wound no longer reaches
@@ -764,22 +795,31 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     vg = obj.vertex_groups.get(n["depth"])
     if vg is None:
         vg = obj.vertex_groups.new(name=n["depth"])
-        old = np.empty(0, dtype=np.int64)
+        writer.set_group(vg, np.empty(0, dtype=np.int64), p.vertices, p.weights)
+    elif shown is not None:  # only the weights that differ
+        gone, differs = _changes(shown.vertices, shown.weights, p.vertices, p.weights)
+        writer.set_group(vg, gone, p.vertices[differs], p.weights[differs])
     else:
         old = everything if everything is not None else old_vertices(slice(None))
-    writer.set_group(vg, old, p.vertices, p.weights)
-    old_look = (
-        np.arange(md.num_vertices, dtype=np.int64)
-        if everything is not None and not edit
-        else old_vertices(slice(None))
-    )
-    for key, values in ((n["mask"], p.mask), (n["halo"], p.halo), (n["bed"], p.weights)):
-        if values is not None:
-            vertex_data.set_point_floats(writer, key, old_look, p.vertices, values)
+        writer.set_group(vg, old, p.vertices, p.weights)
+    looked = []
+
+    def old_look():
+        if not looked:
+            whole = everything is not None and not edit
+            looked.append(
+                np.arange(md.num_vertices, dtype=np.int64) if whole else old_vertices(slice(None))
+            )
+        return looked[0]
+
+    _set_look_values(writer, n, p, shown, old_look)
 
     # level attribute, seed stamp and UV map
     levels = p.face_level[p.faces]
-    writer.set_face_levels(n["level_attr"], p.face_level, prev_faces, p.faces, levels)
+    writer.set_face_levels(
+        n["level_attr"], p.face_level, prev_faces, p.faces, levels,
+        None if shown is None else shown.face_level,
+    )  # fmt: skip
     state = _state(s, p)
     stamp = _stamp_for(entry, state)
     writer.set_seed(n["seed"], prev.seed, int(s.face), stamp)
@@ -848,7 +888,37 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     entry.error = ""
     _record(entry, stamp, state)
     writer.finish()
-    _LAST[(me.session_uid, w)] = Last(p.faces.copy(), levels.astype(np.int64), md, int(s.face))
+    _LAST[(me.session_uid, w)] = Last(
+        p.faces.copy(), levels.astype(np.int64), md, int(s.face), p, stamp, image
+    )
+
+
+def _changes(old_v, old_x, new_v, new_x) -> tuple[np.ndarray, np.ndarray]:
+    """``(gone, differs)``: the vertices of sorted ``old_v`` not in sorted ``new_v``, and per
+    vertex of ``new_v`` whether its value ``new_x`` is new or differs from its ``old_x``."""
+    gone = np.setdiff1d(old_v, new_v, assume_unique=True)
+    if len(old_v) == 0:
+        return gone, np.ones(len(new_v), dtype=bool)
+    at = np.minimum(np.searchsorted(old_v, new_v), len(old_v) - 1)
+    return gone, (old_v[at] != new_v) | (np.asarray(old_x)[at] != np.asarray(new_x))
+
+
+def _set_look_values(writer, n, p: Plan, shown: Plan | None, old_look) -> None:
+    """The FLOAT point attributes ``W_mask``, ``W_halo`` and ``W_bed`` of plan ``p``: with
+    ``shown`` (the plan the mesh shows) only the values that differ from it; otherwise
+    ``old_look()`` gives the vertices the wound held (cleared where it no longer is)."""
+    for key, values, before in (
+        (n["mask"], p.mask, None if shown is None else shown.mask),
+        (n["halo"], p.halo, None if shown is None else shown.halo),
+        (n["bed"], p.weights, None if shown is None else shown.weights),
+    ):
+        if values is None:
+            continue
+        if before is not None and vertex_data.has_point_floats(writer, key):
+            gone, differs = _changes(shown.vertices, before, p.vertices, values)
+            vertex_data.set_point_floats(writer, key, gone, p.vertices[differs], values[differs])
+            continue
+        vertex_data.set_point_floats(writer, key, old_look(), p.vertices, values)
 
 
 def _displace(obj, w: str, depth: float):
@@ -953,7 +1023,7 @@ def rebuild_wound(obj, name, *, reseed: bool = False) -> None:
                 and _edit_seed_stamp(obj, w, last.seed) == entry.stamp
             ):
                 with suspended():
-                    prev = Prev(last.faces, last.levels, True, last.seed)
+                    prev = Prev(last.faces, last.levels, True, last.seed, last.plan)
                     _write(obj, w, p, s, entry, entry.albedo, prev)
                 return
     with object_mode(obj):
@@ -968,6 +1038,140 @@ def rebuild_wound(obj, name, *, reseed: bool = False) -> None:
         prev = _previous(obj, w, p.md)
         with suspended():
             _write(obj, w, p, s, entry, entry.albedo, prev)
+
+
+# Settings whose change leaves the wound's region and its per-vertex weights as they are: the
+# material, the Displace modifier's depth and the seed's stamp are all they rewrite.
+LOOK_ONLY = ("region", "depth_scale", "age", "skin_tone")
+# Settings whose change leaves the region but redraws the outline: the depth weights and the
+# look attributes (``W_mask``, ``W_halo``, ``W_bed``) are rewritten too, where they differ.
+OUTLINE_ONLY = ("wound_type",)
+
+
+def retune_wound(obj, name) -> bool:
+    """The sidebar's fast path: rewrite wound ``name`` for its stored settings if they differ
+    from what its mesh shows in the look settings alone (``_retune``); False, with nothing
+    written, when ``rebuild_wound`` is needed."""
+    check_object(obj)
+    entry = _entry(obj, name)
+    check_single_user(obj)
+    return _retune(obj, entry, {k: getattr(entry, k) for k in schema.NAMES})
+
+
+def _retune(obj, entry, values: dict) -> bool:
+    """Rewrite wound ``entry`` for ``values`` if they differ from what its mesh shows in the
+    settings of ``LOOK_ONLY`` and ``OUTLINE_ONLY`` alone (or in its albedo image); False,
+    having written nothing, when the whole rewrite is needed.
+
+    The mesh shows the last write of this Blender session (``_LAST``), with its stamp on its
+    seed; a look-only change reads nothing else of the mesh: the region, groups, UV and face
+    attributes stay as that write left them, whatever edits the mesh had since (a footprint
+    change tags it again). A type change draws the outline anew from the kept tag, on the
+    topology that write used (re-read or spot-checked as for a tag, ``plan``), and writes the
+    weights and values that differ."""
+    me = obj.data
+    w = entry.name
+    last = _LAST.get((me.session_uid, w))
+    if last is None or last.plan is None or not entry.stamp or last.stamp != entry.stamp:
+        return False
+    record = _history(entry).get(str(entry.stamp))
+    if record is None or record.get("face") != last.seed:
+        return False
+    changed = {k for k in schema.NAMES if record.get(k) != values[k]}
+    if not changed <= set(LOOK_ONLY + OUTLINE_ONLY):
+        return False
+    if not changed and entry.albedo == last.albedo:
+        return False  # nothing differs: a value set again rewrites the wound whole, as before
+    old = last.plan
+    try:
+        s = Settings.of(last.seed, values)
+    except WoundError:
+        return False
+    if level_step(obj, s) != old.step:  # the scene's unit scale moved the level size
+        return False
+    mat = entry.material
+    mod = obj.modifiers.get(w)
+    if mat is None or _slot_of(me, mat) < 0 or mod is None or mod.type != "DISPLACE":
+        return False
+    if obj.mode == "EDIT":
+        if mesh_bridge.cached(me) is not last.md:
+            return False
+        if mesh_bridge.edit_counts(me) != (last.md.num_vertices, last.md.num_faces):
+            return False
+        if _edit_seed_stamp(obj, w, last.seed) != entry.stamp:
+            return False
+    elif obj.mode == "OBJECT":
+        mark = mesh_bridge.read_face_int(me, names(w, 0)["seed"])
+        if mark is None or len(mark) <= last.seed or mark[last.seed] != entry.stamp:
+            return False
+        if np.count_nonzero(mark) != 1:
+            return False
+    else:
+        return False  # other modes: the whole rewrite, through Object Mode
+    p = replace(old, settings=s, depth=depth_scene_units(obj, s))
+    if changed & set(OUTLINE_ONLY):
+        md, exact = mesh_data(obj, cached=True)
+        if md is not last.md:
+            return False
+        if not exact:
+            fans, fan_sizes, faces, points = old.tag.support()
+            faces = np.union1d(faces, old.faces)
+            if not mesh_bridge.spot_check(obj, md, fans, fan_sizes, faces, points):
+                mesh_bridge.count("spot_check_failed")
+                return False
+            mesh_bridge.count("spot_checked")
+        vlev, rim, vuv = old.vertex_levels, old.rim, old.vertex_uv
+        weights, mask, halo = look_weights(vlev, old.levels_reached, rim, vuv, s)
+        p = replace(p, weights=weights, mask=mask, halo=halo, exact=exact)
+    with suspended():
+        _write_look(obj, w, p, s, entry, last, old if p.weights is not old.weights else None)
+    mesh_bridge.count("retuned")
+    return True
+
+
+def _write_look(obj, w: str, p: Plan, s: Settings, entry, last: Last, shown: Plan | None):
+    """``_retune``'s write: plan ``p`` differs from ``shown`` (the plan the mesh shows) in its
+    weights only (``shown`` None: in nothing the mesh holds), and from the entry's record in
+    settings the material and the depth take."""
+    me = obj.data
+    n = names(w, p.levels_reached)
+    edit = obj.mode == "EDIT"
+    writer = None
+    if shown is not None:
+        writer = (
+            mesh_bridge.EditMeshWriter(obj, p.md if p.exact else None)
+            if edit
+            else mesh_bridge.MeshWriter(obj)
+        )
+        vg = obj.vertex_groups.get(n["depth"])
+        gone, differs = _changes(shown.vertices, shown.weights, p.vertices, p.weights)
+        if vg is None:
+            vg = obj.vertex_groups.new(name=n["depth"])
+            gone, differs = gone[:0], np.ones(len(p.vertices), dtype=bool)
+        writer.set_group(vg, gone, p.vertices[differs], p.weights[differs])
+        _set_look_values(writer, n, p, shown, lambda: shown.vertices)
+    mat = entry.material
+    material.update(
+        mat, s.region, s.wound_type, entry.albedo, age=s.age, skin_tone=s.skin_tone,
+        seed=int(s.face),
+    )  # fmt: skip
+    material.set_unit(mat, skin.mm_to_scene_units(1.0, _scale_length(obj)))
+    _displace(obj, w, p.depth)
+    state = _state(s, p)
+    stamp = _stamp_for(entry, state)
+    seed = int(s.face)
+    if stamp != last.stamp:
+        if edit:
+            bm = mesh_bridge.edit_bmesh(me)
+            bm.faces.ensure_lookup_table()
+            bm.faces[seed][bm.faces.layers.int[n["seed"]]] = stamp
+        else:
+            me.attributes[n["seed"]].data[seed].value = stamp
+    entry.error = ""
+    _record(entry, stamp, state)
+    if writer is not None:
+        writer.finish()
+    last.plan, last.stamp, last.albedo = p, stamp, entry.albedo
 
 
 def remove_wound(obj, name) -> None:
@@ -1078,13 +1282,15 @@ def apply_wound(obj, name) -> None:
 
 
 def on_setting_changed(entry, reseed: bool = False) -> None:
-    """Sidebar update callback: re-tag and rewrite the wound now; an error is shown in the panel
-    (and the mesh is left as it was)."""
+    """Sidebar update callback: rewrite the wound now -- only its look for a change of look
+    settings (``retune_wound``), else re-tagged (``rebuild_wound``); an error is shown in the
+    panel (and the mesh is left as it was)."""
     if _suspended:
         return
     obj = entry.id_data
     try:
-        rebuild_wound(obj, entry.name, reseed=reseed)
+        if reseed or not retune_wound(obj, entry.name):
+            rebuild_wound(obj, entry.name, reseed=reseed)
     except WoundError as exc:
         with suspended():
             entry.error = str(exc)

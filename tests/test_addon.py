@@ -149,24 +149,26 @@ def test_second_wound_is_named_001_and_leaves_the_first_alone(suzanne):
 
 
 def test_a_change_that_keeps_the_region_tags_nothing_and_the_region_stays(suzanne, bridge):
-    """Age, skin tone and type change the look, not the region: the wound is rewritten from
-    the tag kept for the same seed and tag settings (``_tag``), and a level changed back
-    reuses its tag too; the groups are those of a fresh tag."""
+    """Age, skin tone and type change the look, not the region: they are retuned without a
+    tag (``wound._retune``), and a level changed back reuses its kept tag (``_tag``); the
+    groups are those of a fresh tag."""
     seed = suzanne["seed_face"]
     add_from_edit_mode(suzanne, seed, level=3)
     bpy.ops.object.mode_set(mode="OBJECT")
     e = suzanne.wounds[0]
-    reused = bridge.cache_stats()["tags_reused"]
+    reused, retuned = bridge.cache_stats()["tags_reused"], bridge.cache_stats()["retuned"]
     e.age = "scabbed"
     e.skin_tone = "V"
     e.wound_type = "abrasion"
     assert e.error == ""
-    assert bridge.cache_stats()["tags_reused"] == reused + 3
+    assert bridge.cache_stats()["retuned"] == retuned + 3
+    assert bridge.cache_stats()["tags_reused"] == reused
     check_matches_reference(suzanne, "Wound", seed, 3)
     e.level = 4
-    assert bridge.cache_stats()["tags_reused"] == reused + 3, "a new level is a new tag"
+    assert bridge.cache_stats()["tags_reused"] == reused, "a new level is a new tag"
     e.level = 3
-    assert bridge.cache_stats()["tags_reused"] == reused + 4
+    assert bridge.cache_stats()["tags_reused"] == reused + 1
+    assert bridge.cache_stats()["retuned"] == retuned + 3, "a level change is no retune"
     check_matches_reference(suzanne, "Wound", seed, 3)
 
 
