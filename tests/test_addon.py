@@ -628,3 +628,95 @@ def test_edit_mode_trust_is_forgotten_on_undo_and_unregister(suzanne, bridge):
     assert bpy.ops.mesh.add_wound(level=2) == {"FINISHED"}
     object_mode()
     check_matches_reference(obj, "Wound", seed, 2)
+
+
+def exact_state(obj) -> dict:
+    """``snapshot`` with every vertex group's weights exact (not rounded), in Object Mode."""
+    state = snapshot(obj)
+    state["weights"] = {vg.name: group_weights(obj, vg.name) for vg in obj.vertex_groups}
+    return state
+
+
+def rewritten_whole(obj, wound) -> dict:
+    """The state a whole rewrite of the wound leaves (``rebuild_wound`` with the last write
+    forgotten: every group, attribute and UV written from a fresh plan), in Object Mode."""
+    object_mode()
+    wound.forget_state()
+    wound.rebuild_wound(obj, "Wound")
+    assert obj.wounds[0].error == ""
+    return exact_state(obj)
+
+
+@pytest.mark.parametrize("mode", ["OBJECT", "EDIT"])
+def test_a_look_only_change_leaves_the_mesh_data_bit_identical(suzanne, bridge, wound, mode):
+    """Age, skin tone, region and depth scale change the material, the depth and the seed's
+    stamp alone: the vertex groups, the UV map and every other attribute stay bit-identical,
+    nothing is tagged, and the result is what a whole rewrite for the same settings leaves."""
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=3, wound_type="abrasion")
+    object_mode()
+    before = exact_state(suzanne)
+    mat = suzanne.wounds[0].material
+    crust = mat.node_tree.nodes["p_pack0"].outputs[0].default_value[:]
+    if mode == "EDIT":
+        bpy.ops.object.mode_set(mode="EDIT")
+    e = suzanne.wounds[0]
+    stats = bridge.cache_stats()
+    stamp = e.stamp
+    e.age = "scabbed"
+    e.skin_tone = "V"
+    e.region = "chin"
+    e.depth_scale = 0.5
+    assert e.error == ""
+    after_stats = bridge.cache_stats()
+    assert after_stats["retuned"] == stats["retuned"] + 4
+    assert (after_stats["builds"], after_stats["hits"], after_stats["tags_reused"]) == (
+        stats["builds"], stats["hits"], stats["tags_reused"])  # fmt: skip
+    assert e.stamp != stamp
+    object_mode()
+    after = exact_state(suzanne)
+    assert after["weights"] == before["weights"]
+    assert after["groups"] == before["groups"]
+    seed_attr = "Wound_seed"
+    for name, value in before["attributes"].items():
+        if name != seed_attr:
+            assert after["attributes"][name] == value, name
+    assert face_attr(suzanne.data, seed_attr)[seed] == e.stamp
+    assert mat.node_tree.nodes["p_pack0"].outputs[0].default_value[:] != crust
+    assert suzanne.modifiers["Wound"].strength == pytest.approx(-0.5 * (0.05 + 1.2 / 3) / 1000)
+    assert rewritten_whole(suzanne, wound) == after
+
+
+@pytest.mark.parametrize("mode", ["OBJECT", "EDIT"])
+def test_a_type_change_rewrites_what_the_type_decides(suzanne, bridge, wound, mode):
+    """A type change keeps the region (level groups, UV, ``W_level``, materials) and redraws
+    the outline: the depth weights and ``W_mask`` / ``W_halo`` / ``W_bed`` change, and are
+    exactly what a whole rewrite for the new type writes."""
+    seed = suzanne["seed_face"]
+    add_from_edit_mode(suzanne, seed, level=4, wound_type="laceration", aspect=2.0)
+    object_mode()
+    before = exact_state(suzanne)
+    if mode == "EDIT":
+        bpy.ops.object.mode_set(mode="EDIT")
+    e = suzanne.wounds[0]
+    retuned = bridge.cache_stats()["retuned"]
+    e.wound_type = "deep"
+    assert e.error == ""
+    assert bridge.cache_stats()["retuned"] == retuned + 1
+    object_mode()
+    after = exact_state(suzanne)
+    for name in ("Wound_mask", "Wound_halo", "Wound_bed"):
+        assert after["attributes"][name] != before["attributes"][name], name
+    assert after["weights"]["Wound_depth"] != before["weights"]["Wound_depth"]
+    for name in ("Wound_level", "Wound_UV", "Wound_saved_material"):
+        assert after["attributes"][name] == before["attributes"][name], name
+    for lvl in range(5):
+        name = f"Wound_L{lvl}"
+        assert after["weights"][name] == before["weights"][name], name
+    assert rewritten_whole(suzanne, wound) == after
+    # and back: the laceration's values again, bit for bit
+    e.wound_type = "laceration"
+    back = exact_state(suzanne)
+    assert back["weights"] == before["weights"]
+    assert {k: v for k, v in back["attributes"].items() if k != "Wound_seed"} == {
+        k: v for k, v in before["attributes"].items() if k != "Wound_seed"}  # fmt: skip
