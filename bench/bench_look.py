@@ -7,8 +7,10 @@ In one run:
     ``obj.wounds[0].wound_type = ...``) on a ~100k-face mesh (``--mesh head``: the bundled
     head subdivided once and decimated to ~100k triangles, a level-5 wound of 2 mm levels on
     the cheek; ``--mesh grid``: a 224 x 224 grid of quads, triangulated, a level-8 wound), in
-    Object Mode and in Edit Mode: the whole update (re-tag,
-    rewrite, material retune), and the material's own retune (``material.update``) alone;
+    Object Mode and in Edit Mode: the whole update the sidebar's callback makes
+    (``wound.on_setting_changed``: for these settings the material, the depth and, for the type,
+    the weights that differ, ``wound.retune_wound``), and the material's own retune
+    (``material.update``) alone;
   * the render time of the wound material against the material before it (``addon/material.py``
     at git ``main`` by default, ``--base REV``), on Suzanne at head size with the same wound,
     camera, lights and samples (Cycles, CPU): the ratio of the medians of ``--repeat``
