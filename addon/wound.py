@@ -1110,7 +1110,13 @@ def _retune(obj, entry, values: dict) -> bool:
         return False  # other modes: the whole rewrite, through Object Mode
     p = replace(old, settings=s, depth=depth_scene_units(obj, s))
     if changed & set(OUTLINE_ONLY):
-        md, exact = mesh_data(obj, cached=True)
+        if obj.mode == "EDIT":
+            # Blender tags the mesh after every sidebar change, so the trust is gone: no
+            # depsgraph flush to ask (it would evaluate the mesh now and again after this
+            # write); the spot check below vouches for the region (its counts agree, above)
+            md, exact = last.md, False
+        else:
+            md, exact = mesh_data(obj, cached=True)
         if md is not last.md:
             return False
         if not exact:
