@@ -124,7 +124,7 @@ TYPES = {
         "scratch": 0.0,
         "blister": 0.0,
         "eschar": 1.0,
-        "char": 0.7,
+        "char": 1.0,
         "rough": 0.9,
         "sss": 0.0,
         "bump": 0.5,
@@ -132,7 +132,7 @@ TYPES = {
         "peel": 0.3,
         "island": 0.0,
         "rim": 0.0,
-        "waxy": 0.8,
+        "waxy": 1.0,
         "fray": 0.5,
     },
 }
@@ -173,7 +173,7 @@ SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
 BLISTER = (0.88, 0.72, 0.40)
-CHAR = (0.02, 0.015, 0.012)
+CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
 SCAR = (0.85, 0.55, 0.52)  # pale pink, mixed with the skin
 
@@ -598,7 +598,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 8
+VERSION = 9
 
 
 def _template():
@@ -736,18 +736,48 @@ def _template():
     ring = b.math("MULTIPLY", b.ramp(blis, 0.36, 0.44), b.ramp(blis, 0.56, 0.46))
     ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.3, 0.5)))
     col = b.mix(b.math("MULTIPLY", ring, 0.7), col, (0.86, 0.80, 0.72, 1.0))
+    # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
+    # coordinates warped by a coarse noise, each plate its own shade from the cell's random
+    # colour), dark brown leather going grey-black, split by thin, broken cracks; clearly
+    # charred black patches and waxy white areas where the dermis coagulated without charring
     char_noise = b.noise(tex_uv, 7.0, 4.0, "char noise")
-    eschar = b.mix(char_noise, (0.36, 0.24, 0.13, 1.0), (0.13, 0.075, 0.042, 1.0))
-    col = b.mix(P["p_eschar"], col, eschar)
-    # waxy white-tan patches, where the burn coagulated the dermis without charring it
-    waxy_f = b.weight(peel_noise, 0.5, 0.6, P["p_waxy"])
-    col = b.mix(waxy_f, col, (0.66, 0.55, 0.40, 1.0))
-    # eschar: dry leathery plates split by cracks that show the red-brown tissue below
-    plates = b.voronoi(tex_uv, 12.0, "DISTANCE_TO_EDGE", "eschar cracks")
-    crack = b.weight(plates, 0.07, 0.0, P["p_eschar"])
-    crack = b.math("MULTIPLY", crack, b.ramp(char_noise, 0.3, 0.5), clamp=True)
-    col = b.mix(crack, col, (0.22, 0.05, 0.03, 1.0))
-    char_f = b.weight(char_noise, 0.6, 0.68, P["p_char"])
+    warp = b.node("ShaderNodeTexNoise", "eschar warp")
+    b.link(tex_uv, warp.inputs["Vector"])
+    warp.inputs["Scale"].default_value = 3.0
+    warp.inputs["Detail"].default_value = 2.0
+    warped = b.node("ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+    b.link(warp.outputs["Color"], warped.inputs[0])
+    warped.inputs[1].default_value = (0.35, 0.35, 0.35)
+    b.link(tex_uv, warped.inputs[2])
+    plate_node = b.node("ShaderNodeTexVoronoi", "eschar plates", feature="F1")
+    b.link(warped.outputs["Vector"], plate_node.inputs["Vector"])
+    plate_node.inputs["Scale"].default_value = 9.0
+    plate_shade = b.node("ShaderNodeSeparateColor")
+    b.link(plate_node.outputs["Color"], plate_shade.inputs[0])
+    crack_node = b.node("ShaderNodeTexVoronoi", "eschar cracks", feature="DISTANCE_TO_EDGE")
+    b.link(warped.outputs["Vector"], crack_node.inputs["Vector"])
+    crack_node.inputs["Scale"].default_value = 9.0
+    plates = crack_node.outputs["Distance"]
+    # each plate's own random values (its cell's colour), broken by the coarse noise: the
+    # leather's tone (blue), charred black plates and patches (red), waxy white ones (green);
+    # uniform per plate, so their shares hold whatever the noise does over one wound
+    jitter = b.math("SUBTRACT", char_noise, 0.5)
+    tone = b.math("ADD", plate_shade.outputs[2], b.math("MULTIPLY", jitter, 2.0))
+    tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 1.2))
+    leather = b.mix(b.ramp(tone, 0.0, 1.0), (0.16, 0.08, 0.035, 1.0), (0.05, 0.038, 0.03, 1.0))
+    col = b.mix(P["p_eschar"], col, leather)
+    waxy_noise = b.noise(tex_uv, 5.0, 3.0, "waxy noise")
+    waxy_field = b.math(
+        "ADD", plate_shade.outputs[1], b.math("MULTIPLY", b.math("SUBTRACT", waxy_noise, 0.5), 1.5)
+    )
+    waxy_f = b.weight(waxy_field, 0.16, 0.1, P["p_waxy"])
+    col = b.mix(waxy_f, col, (0.62, 0.56, 0.44, 1.0))
+    # the cracks: thin, varying, broken where the coarse noise is low
+    crack = b.weight(plates, 0.05, 0.0, P["p_eschar"])
+    crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), clamp=True)
+    col = b.mix(crack, col, (0.10, 0.025, 0.015, 1.0))
+    char_field = b.math("ADD", plate_shade.outputs[0], b.math("MULTIPLY", jitter, 1.5))
+    char_f = b.weight(char_field, 0.72, 0.78, P["p_char"])
     col = b.mix(char_f, col, P["p_char_col"])
 
     # age: granulation (beefy red, granular), scar (pale pink, from the skin colour, with fine
@@ -818,7 +848,9 @@ def _template():
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
     # the bed's relief: broad undulations (a fine grain would glitter where the bed is wet)
     height = b.math("ADD", b.math("MULTIPLY", pool_noise, depth), b.math("MULTIPLY", dome, 2.5))
-    relief = b.math("SUBTRACT", b.math("MULTIPLY", char_noise, P["p_eschar"]), crack)
+    # the eschar's plates: each raised by its own amount, split by the cracks
+    plate_h = b.math("ADD", char_noise, b.math("MULTIPLY", plate_shade.outputs[2], 0.5))
+    relief = b.math("SUBTRACT", b.math("MULTIPLY", plate_h, P["p_eschar"]), crack)
     relief = b.math("SUBTRACT", relief, b.math("MULTIPLY", stria_f, 0.8))
     relief = b.math("ADD", relief, b.math("MULTIPLY", ring, 0.6))
     height = b.math("ADD", height, relief)
@@ -833,6 +865,11 @@ def _template():
     bsdf = b.node("ShaderNodeBsdfPrincipled", "bsdf")
     b.link(colour, bsdf.inputs["Base Color"])
     b.link(rough, bsdf.inputs["Roughness"])
+    # a dry eschar is dull, char duller still: less specular (a charred patch stays black)
+    spec = b.fmix(b.math("MULTIPLY", P["p_eschar"], m_open), 0.5, 0.3)
+    b.link(
+        b.fmix(b.math("MULTIPLY", char_f, m_open), spec, 0.08), bsdf.inputs["Specular IOR Level"]
+    )
     b.link(coat, bsdf.inputs["Coat Weight"])
     bsdf.inputs["Coat Roughness"].default_value = 0.05
     b.link(sss, bsdf.inputs["Subsurface Weight"])

@@ -606,25 +606,59 @@ def test_an_older_abrasion_crusts_in_strips_along_its_striae(wound, tmp_path):
     assert ratio > 1.5, f"the crust is not in strips along the scratches: {ratio:.2f}"
 
 
+def display(linear):
+    """Linear RGB to sRGB display values: ``render`` returns the 16-bit PNG's pixels as
+    Blender loads them, linearised, where ``lab`` expects display values."""
+    linear = np.clip(linear, 0.0, 1.0)
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+
+
 def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(wound, tmp_path):
+    """Dry leathery eschar as a medical artist draws it: dark brown to grey-black leather in
+    irregular plates, clearly charred black patches, waxy white areas, matte; no blood; an
+    irregular margin and a wide erythema round it. L*a*b* of the display values."""
     before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
-    c = lab(after)
+    import os
+
+    if os.environ.get("LOOK_DUMP"):
+        np.save(os.environ["LOOK_DUMP"], np.concatenate([before, after], -1))
+    c = lab(display(after))
     lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
     core = erode(inside, 2)
-    black = (lum[core] < 12.0).mean()
-    assert 0.03 < black < 0.4, f"charred patches: {black:.0%} of the eschar"
-    waxy = ((lum > 45.0) & (chroma < 35.0))[core].mean()
-    assert waxy > 0.03, f"waxy white-tan patches: {waxy:.1%}"
-    blood = ((c[..., 1] > 35.0) & (lum < 40.0))[core].mean()
+    black = (lum < 18.0) & core
+    assert 0.05 < black.sum() / core.sum() < 0.4, f"charred: {black.sum() / core.sum():.0%}"
+    char_patches = components(black)
+    assert (char_patches >= 20).sum() >= 2, f"charred patches: {sorted(char_patches)[-4:]}"
+    waxy = core & (lum > 60.0) & (chroma < 30.0)
+    assert waxy.sum() / core.sum() > 0.04, f"waxy white areas: {waxy.sum() / core.sum():.1%}"
+    blood = ((c[..., 1] > 35.0) & (lum < 50.0))[core].mean()
     assert blood < 0.01, f"a full burn does not bleed: {blood:.1%} blood-red"
-    assert lum[core].std() > 6.0, f"an even eschar: L* spread {lum[core].std():.1f}"
+    # dark leather, brown to grey-black, not a tan: the eschar between its char and waxy
+    # areas (a light tan eschar, linear (0.36, 0.24, 0.13), reads L* 60, C* 25 here)
+    leather = core & ~black & ~waxy
+    assert np.median(lum[leather]) < 45.0, f"a light eschar: L* {np.median(lum[leather]):.1f}"
+    assert np.median(chroma[leather]) < 20.0, f"a tan eschar: C* {np.median(chroma[leather]):.1f}"
+    # irregular plates, not an even cobblestone: at the scale of a few plates (a 9-pixel box
+    # blur) the eschar still varies, in broad patches of char, leather and waxy white
+    k = 9
+    h, w = lum.shape
+    blur = sum(lum[a : h - k + 1 + a, b : w - k + 1 + b] for a in range(k) for b in range(k))
+    blur /= k * k
+    inner = erode(core, k // 2)[k // 2 : h - k // 2, k // 2 : w - k // 2]
+    assert blur[inner].std() > 8.0, f"an even eschar: blurred L* spread {blur[inner].std():.1f}"
     # an irregular margin: the outline's length against a circle's of the same area
     edge = (inside & ~erode(inside, 1)).sum()
     q = edge**2 / (4 * np.pi * inside.sum())
     assert q > 1.3, f"a round, smooth margin: {q:.2f}"
     # the erythema round it: skin visibly reddened over more than the burn's own area
-    ring = (delta_e(before, after) > 6.0) & ~dilate(inside, 1)
+    ring = (delta_e(display(before), display(after)) > 6.0) & ~dilate(inside, 1)
     assert ring.sum() > inside.sum(), f"erythema {ring.sum()} px round a {inside.sum()} px burn"
+    # matte, dry: no wet sheen, no coat
+    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert np.median(rough[core]) > 0.8 and rough[core].min() > 0.6, "a glossy eschar"
+    coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
+    assert coat[core].max() < 0.05, f"a wet eschar: coat {coat[core].max():.2f}"
 
 
 def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_base(
