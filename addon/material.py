@@ -168,14 +168,18 @@ HALO_BRUISE = {"abrasion": 0.5, "laceration": 0.25, "deep": 0.85, "burn_partial"
                "burn_full": 0.0}  # fmt: skip
 
 
+# a burn's crust: an eschar's dark, a partial burn's serous crust amber-brown
+BURN_CRUST = {"burn_full": (0.10, 0.05, 0.03), "burn_partial": (0.30, 0.13, 0.045)}
 FAT = (0.80, 0.56, 0.17)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
-BLISTER = (0.88, 0.72, 0.40)
+BLISTER = (0.90, 0.64, 0.42)  # the base through a film of serum
 CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
 SCAR = (0.85, 0.55, 0.52)  # pale pink, mixed with the skin
+
+BLISTER_MM = 1.5  # a blister's height at its top
 
 # Widths of the blends, as fractions of the centre depth.
 INFLAMED_BAND = 0.12
@@ -212,7 +216,6 @@ def look(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
     )
     length, width = shape.OUTLINES.get(wound_type, shape.OUTLINES["laceration"])[:2]
-    burn = wound_type.startswith("burn")
     rgba = lambda c: (*c[:3], 1.0)  # noqa: E731
     return {
         "p_dermis": rgba(t["dermis"]),
@@ -220,7 +223,7 @@ def look(
         "p_fat": rgba(FAT),
         "p_septa": rgba(SEPTA),
         "p_blood_col": rgba(BLOOD),
-        "p_crust_col": rgba(CRUST if not burn else (0.10, 0.05, 0.03)),
+        "p_crust_col": rgba(BURN_CRUST.get(wound_type, CRUST)),
         "p_blister_col": rgba(BLISTER),
         "p_char_col": rgba(CHAR),
         "p_gran_col": rgba(GRANULATION),
@@ -231,7 +234,7 @@ def look(
         "p_halo": strength,
         "p_blood": t["blood"] * a["blood"],
         "p_dry": a["dry"],
-        "p_crust": a["crust"] if not burn else 0.5 * a["crust"],
+        "p_crust": a["crust"] * (0.5 if wound_type == "burn_full" else 1.0),
         "p_pinpoint": t["pinpoint"] * (1.0 - a["scar"]) * (1.0 - 0.7 * a["crust"]),
         "p_scratch": t["scratch"] * (1.0 - a["scar"]),
         "p_blister": t["blister"] * (1.0 - a["crust"]) * (1.0 - a["gran"]) * (1.0 - a["scar"]),
@@ -240,6 +243,9 @@ def look(
         "p_gran": a["gran"],
         "p_scar": a["scar"],
         "p_peel": t["peel"] * (1.0 - a["scar"]),
+        # a healing partial burn's desquamation: flakes of dead epidermis over its crusts
+        "p_flake": t["blister"] * a["crust"],
+        "p_patchy": t["blister"],
         "p_rough": t["rough"] * (1.0 - 0.5 * a["scar"]) + 0.3 * a["crust"],
         "p_wet": t["wet"] * a["wet"],
         "p_sss": t["sss"],
@@ -724,18 +730,22 @@ def _template():
 
     # burns: blisters (glossy domes of clear fluid over the moist base) with peeling
     # epidermis round their edges; eschar and char
-    blis = b.voronoi(tex_uv, 4.0, "F1", "blisters")
+    blis = b.voronoi(tex_uv, 4.5, "F1", "blisters")
     blis_noise = b.noise(tex_uv, 3.0, 2.0, "blister noise")
-    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.42, 0.55), P["p_blister"])
-    blis_f = b.math("MULTIPLY", b.ramp(blis, 0.42, 0.3), blis_on, name="blister")
-    # a blister is a dome under a thin roof: the base shows through, paler and yellower;
-    # raised (a dome from the cell's centre), glossy and translucent (below)
-    dome = b.weight(blis, 0.42, 0.0, blis_f)
+    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.32, 0.44), P["p_blister"])
+    blis_f = b.math("MULTIPLY", b.ramp(blis, 0.46, 0.34), blis_on, name="blister")
+    # a blister is a dome of clear fluid under a thin roof: the moist base shows through it,
+    # a little yellower (the serum); raised as a smooth dome from the cell's centre (the bump
+    # below), glossy (a highlight on each dome), translucent (subsurface through the fluid)
+    r = b.math("DIVIDE", blis, 0.46)
+    dome = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", r, r)), 0.0)
+    dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
+    dome = b.math("MULTIPLY", dome, blis_on)
     col = b.mix(b.math("MULTIPLY", blis_f, 0.6), col, P["p_blister_col"])
-    # the roof's torn, wrinkled edge: a ragged white-grey ring just outside the dome
-    ring = b.math("MULTIPLY", b.ramp(blis, 0.36, 0.44), b.ramp(blis, 0.56, 0.46))
-    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.3, 0.5)))
-    col = b.mix(b.math("MULTIPLY", ring, 0.7), col, (0.86, 0.80, 0.72, 1.0))
+    # the roof's torn edge: a thin, broken white-grey fringe of peeling epidermis round some
+    ring = b.math("MULTIPLY", b.ramp(blis, 0.42, 0.48), b.ramp(blis, 0.56, 0.5))
+    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.4, 0.55)))
+    col = b.mix(b.math("MULTIPLY", ring, 0.5), col, (0.86, 0.80, 0.72, 1.0))
     # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
     # coordinates warped by a coarse noise, each plate its own shade from the cell's random
     # colour), dark brown leather going grey-black, split by thin, broken cracks; clearly
@@ -800,11 +810,18 @@ def _template():
     col = b.mix(pool, col, blood_col)
     # a drying abrasion's bed between its crusts: serous, yellower and paler
     col = b.mix(b.math("MULTIPLY", P["p_strip"], 0.7), col, (0.72, 0.30, 0.20, 1.0))
-    crust_f = b.weight(pool_noise, 0.25, 0.45, P["p_crust"])
+    crust_lo = b.math("ADD", 0.25, b.math("MULTIPLY", P["p_patchy"], 0.12))  # patchier crusts
+    crust_f = b.math(
+        "MULTIPLY", b.ramp(pool_noise, crust_lo, b.math("ADD", crust_lo, 0.12)), P["p_crust"]
+    )
     strip = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.8), P["p_strip"])
     crust_f = b.fmix(P["p_strip"], crust_f, b.math("MULTIPLY", strip, b.ramp(stroke, 0.3, 0.45)))
     crust_col = b.mix(b.math("MULTIPLY", char_noise, 0.6), P["p_crust_col"], (0.18, 0.07, 0.03, 1))
     col = b.mix(crust_f, col, crust_col)
+    # flakes of dead epidermis peeling off a healing partial burn (``p_flake``)
+    flake = b.weight(peel_noise, 0.56, 0.6, P["p_flake"])
+    flake = b.math("MULTIPLY", flake, b.ramp(bed_noise, 0.4, 0.5), clamp=True)
+    col = b.mix(flake, col, (0.84, 0.78, 0.68, 1.0))
 
     # patchy epidermis loss: islands of intact skin inside the outline (they show the skin,
     # reddened by the halo); more towards the margin
@@ -847,7 +864,7 @@ def _template():
     coat = b.math("MULTIPLY", coat, m_open)
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
     # the bed's relief: broad undulations (a fine grain would glitter where the bed is wet)
-    height = b.math("ADD", b.math("MULTIPLY", pool_noise, depth), b.math("MULTIPLY", dome, 2.5))
+    height = b.math("MULTIPLY", pool_noise, depth)
     # the eschar's plates: each raised by its own amount, split by the cracks
     plate_h = b.math("ADD", char_noise, b.math("MULTIPLY", plate_shade.outputs[2], 0.5))
     relief = b.math("SUBTRACT", b.math("MULTIPLY", plate_h, P["p_eschar"]), crack)
@@ -860,6 +877,11 @@ def _template():
     bump = b.node("ShaderNodeBump", "bump")
     bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.3))
     b.link(b.math("MULTIPLY", m_open, bump_amount), bump.inputs["Strength"])
+    # the blisters: domes BLISTER_MM high (``set_unit`` sets the distance in scene units)
+    domes = b.node("ShaderNodeBump", "blister domes")
+    b.link(b.math("MULTIPLY", m_open, blis_on), domes.inputs["Strength"])
+    b.link(dome, domes.inputs["Height"])
+    b.link(bump.outputs["Normal"], domes.inputs["Normal"])
     b.link(height, bump.inputs["Height"])
 
     bsdf = b.node("ShaderNodeBsdfPrincipled", "bsdf")
@@ -875,7 +897,7 @@ def _template():
     b.link(sss, bsdf.inputs["Subsurface Weight"])
     bsdf.inputs["Subsurface Radius"].default_value = (1.0, 0.25, 0.12)
     bsdf.inputs["Subsurface Scale"].default_value = 0.001
-    b.link(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    b.link(domes.outputs["Normal"], bsdf.inputs["Normal"])
 
     cover = b.math("MAXIMUM", m_open, halo)
     blend = b.node("ShaderNodeMixShader", "blend")
@@ -970,6 +992,9 @@ def set_unit(mat, mm: float) -> None:
     bsdf = mat.node_tree.nodes.get("bsdf")
     if bsdf is not None:
         _set(bsdf.inputs["Subsurface Scale"], mm)
+    domes = mat.node_tree.nodes.get("blister domes")
+    if domes is not None:
+        _set(domes.inputs["Distance"], BLISTER_MM * mm)
 
 
 def remove(mat) -> None:

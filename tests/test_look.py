@@ -690,6 +690,32 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
+    # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
+    # shaded side, a highlight on top) while the base round them faces up
+    dome = erode(blister, 1)
+    spread = np.percentile(lum[dome], 95) - np.percentile(lum[dome], 5)
+    assert spread > 15.0, f"flat blisters: L* spread {spread:.1f}"
+    normal = nt.nodes["bsdf"].inputs["Normal"].links[0].from_socket
+    tilt = display(emitted(tmp_path, "normal", normal))[..., 2]  # its z (facing up: 1)
+    assert np.percentile(tilt[dome], 10) < 0.9 < np.median(tilt[base]), "the domes are not raised"
+
+
+def test_a_scabbed_partial_burn_has_crusts_and_peeling_flakes(wound, tmp_path):
+    """Days old, a partial burn is not a flat pink disc: amber-brown crust patches over part
+    of it, the moist pink between them, and pale flakes of peeling epidermis."""
+    _, after, inside, _ = look_of(tmp_path, "burn_partial", age="scabbed", aspect=1.0)
+    c = lab(display(after))
+    lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
+    core = erode(inside, 2)
+    hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))
+    crust = core & (lum < 50.0) & (hue > 35.0)  # brown: darker and yellower than the base
+    pink = core & (lum > 50.0) & (c[..., 1] > 20.0) & (hue < 40.0)
+    flakes = core & (lum > 70.0) & (chroma < 20.0)
+    share = {k: m.sum() / core.sum() for k, m in (("crust", crust), ("pink", pink),
+                                                   ("flakes", flakes))}  # fmt: skip
+    assert 0.15 < share["crust"] < 0.85 and share["pink"] > 0.1, share
+    assert 0.01 < share["flakes"] < 0.25, share
+    assert lum[core].std() > 8.0, f"an even disc: L* spread {lum[core].std():.1f}"
 
 
 @pytest.mark.parametrize("tone", ["I", "III", "VI"])
