@@ -688,14 +688,17 @@ def _template():
     peel = b.math("MULTIPLY", peel, b.ramp(peel_noise, 0.35, 0.6), clamp=True)
     # the shallow margin: the pale cut epidermis of a cut, or (``p_rim`` 0) the pink of the
     # scraped or scalded papillary dermis, not a white ring
-    shallow = b.mix(
-        b.math("MULTIPLY", P["p_rim"], 2.5, clamp=True), b.mix(0.5, skin_col, P["p_dermis"]), epi
-    )
+    # (the pale cut epidermis is the rim's, below: a slit's tips, shallow across their whole
+    # width, showed it as a pale band that broke the tip off as a dash)
+    shallow = b.mix(b.math("ADD", 0.5, P["p_rim"], clamp=True), skin_col, P["p_dermis"])
     col = b.mix(f_derm, shallow, dermis)
     col = b.mix(peel, col, (0.9, 0.86, 0.78, 1.0))
     # the cut epidermis: a pale margin just inside the outline, broken (``p_rim``: cuts only)
     rim_f = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.6, 1.0, 0.0), P["p_rim"])
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(peel_noise, 0.3, 0.55), clamp=True)
+    # ... along its sides only: near a slit's tips the band just inside the outline spans the
+    # whole slit, and a pale band across it broke the tip off as a dash
+    rim_f = b.math("MULTIPLY", rim_f, b.ramp(tips, 0.15, 0.45))
     col = b.mix(rim_f, col, epi)
     lob = b.voronoi(tex_uv, 22.0, "DISTANCE_TO_EDGE", "lobules")
     lobule = b.mix(b.ramp(lob, 0.02, 0.12), P["p_septa"], P["p_fat"])

@@ -27,7 +27,7 @@ import numpy as np
 #          wall steepness: the depth fraction reaches 1 this far inside the outline)
 OUTLINES = {
     "abrasion": (0.80, 0.62, 0.22, 3.0, 0.35),
-    "laceration": (0.84, 0.20, 0.30, 6.0, 0.45),
+    "laceration": (0.84, 0.20, 0.30, 6.0, 1.0),
     "deep": (0.62, 0.58, 0.14, 3.5, 0.30),
     "burn_partial": (0.62, 0.56, 0.22, 2.5, 0.30),
     "burn_full": (0.56, 0.52, 0.26, 3.0, 0.25),
@@ -173,7 +173,7 @@ def outline(
         # the bed of a slit narrower than the faces round it: a groove reaching the vertices
         # either side (as its mask does), not single vertices cut down into spikes
         d_bed = outline_distance(uv, wound_type, seed, widen=MASK_RAMP_CHART)
-        inside = np.clip((1.0 - d_bed) / wall, 0.0, 1.0) * (mask > 0.0)
+        inside = np.clip((1.0 - d_bed) / wall, 0.0, 1.0) * smoothstep(2.0 * mask)
     else:
         inside = np.clip((1.0 - d) / wall, 0.0, 1.0)
     depth = inside * inside * (3.0 - 2.0 * inside)

@@ -618,10 +618,6 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     irregular plates, clearly charred black patches, waxy white areas, matte; no blood; an
     irregular margin and a wide erythema round it. L*a*b* of the display values."""
     before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
-    import os
-
-    if os.environ.get("LOOK_DUMP"):
-        np.save(os.environ["LOOK_DUMP"], np.concatenate([before, after], -1))
     c = lab(display(after))
     lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
     core = erode(inside, 2)
@@ -787,3 +783,52 @@ def test_a_scar_has_a_soft_margin_a_sheen_and_the_skins_colour(wound, tmp_path):
     de = delta_e(before, after)[core]
     assert 3.0 < np.median(de) < 25.0, f"the scar against the skin: ΔE {np.median(de):.1f}"
     assert np.median(lab(after)[..., 0][core]) > np.median(lab(before)[..., 0][core]), "not pale"
+
+
+def test_a_laceration_is_one_unbroken_slit_without_ticks_on_its_edges(wound, tmp_path):
+    """The demo's cut on the head's coarse cheek (aspect 3, 60°), lit from above: its dark
+    red runs unbroken to both tips (a pale band across a tip broke it into dashes), and the
+    skin just outside its outline has no dark ticks (a cut's walls, folded along the coarse
+    faces past the slit's colour)."""
+    import math
+
+    obj, _ = head_wound("laceration", aspect=3.0, angle=math.radians(60), level_size=2.5)
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 160
+    scene.cycles.samples = 16
+    sun = bpy.data.objects["Sun"]
+    from mathutils import Vector
+
+    cam = scene.camera
+    bpy.context.view_layer.update()
+    normal = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))  # towards the camera
+    towards = (normal + Vector((0.0, 0.0, 0.8))).normalized()  # from above, not head-on
+    sun.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
+    sun.data.energy = 3.0
+    after = render(tmp_path, "after")
+    nt = bpy.data.materials["Wound"].node_tree
+    sun.hide_render, world = True, scene.world
+    scene.world = None  # only the emission shows
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    sun.hide_render, scene.world = False, world
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
+    object_mode()
+    before = render(tmp_path, "before")
+    c_a, c_b = lab(display(after)), lab(display(before))
+    lum_a, lum_b = c_a[..., 0], c_b[..., 0]
+    assert inside.sum() > 60, "the slit fills too little of the view to judge"
+    red = inside & (lum_a < lum_b - 15.0)
+    sizes = components(red)
+    assert sizes.max() > 0.95 * sizes.sum(), f"the slit breaks into pieces: {sorted(sizes)[-4:]}"
+    ys, xs = np.nonzero(inside)
+    ry, rx = np.nonzero(red)
+    axis = np.array([np.ptp(xs), np.ptp(ys)], float)
+    reach = np.hypot(np.ptp(rx), np.ptp(ry)) / np.hypot(*axis)
+    assert reach > 0.85, f"the red stops short of the tips: {reach:.0%} of the slit's length"
+    near = dilate(inside, 6) & ~dilate(inside, 2)  # off the cut's own walls
+    # darker and no redder: shadowed skin, not the cut's thin erythema
+    greyer = np.hypot(c_a[..., 1], c_a[..., 2]) < np.hypot(c_b[..., 1], c_b[..., 2]) + 4.0
+    ticks = near & (lum_a < lum_b - 10.0) & greyer
+    # (the ticks made 181 of about 740 such pixels dark; the groove's shaded wall 53)
+    assert ticks.sum() < 0.1 * near.sum(), f"dark ticks by the slit: {ticks.sum()} px"
