@@ -249,7 +249,7 @@ def look(
         "p_rough": t["rough"] * (1.0 - 0.5 * a["scar"]) + 0.3 * a["crust"],
         "p_wet": t["wet"] * a["wet"],
         "p_sss": t["sss"],
-        "p_bump": t["bump"] * (1.0 - 0.7 * a["scar"]),
+        "p_bump": t["bump"] * (1.0 - a["scar"]),
         "p_len": length,
         "p_wid": width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
@@ -860,12 +860,13 @@ def _template():
     rough = b.fmix(wet_pool, rough, 0.06)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
-    rough = b.fmix(P["p_scar"], rough, 0.3)  # a scar is smoother and shinier than skin
+    rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
     rough = b.fmix(m_open, 0.5, rough)
     wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", P["p_wet"], 0.4))
-    coat = b.math("MAXIMUM", b.math("MAXIMUM", wet, blis_f), b.math("MULTIPLY", P["p_scar"], 0.3))
-    coat = b.math("MULTIPLY", coat, m_open)
+    coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
+    # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
+    sss = b.fmix(b.math("MULTIPLY", P["p_scar"], m_open), sss, 0.15)
     # the bed's relief: broad undulations (a fine grain would glitter where the bed is wet)
     height = b.math("MULTIPLY", pool_noise, depth)
     # the eschar's plates: each raised by its own amount, split by the cracks
@@ -878,7 +879,7 @@ def _template():
         "SUBTRACT", height, b.math("MULTIPLY", stria, b.math("MULTIPLY", P["p_scar_lines"], 0.5))
     )
     bump = b.node("ShaderNodeBump", "bump")
-    bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.3))
+    bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.05))
     b.link(b.math("MULTIPLY", m_open, bump_amount), bump.inputs["Strength"])
     # the blisters: domes BLISTER_MM high (``set_unit`` sets the distance in scene units)
     domes = b.node("ShaderNodeBump", "blister domes")

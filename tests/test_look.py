@@ -832,3 +832,26 @@ def test_a_laceration_is_one_unbroken_slit_without_ticks_on_its_edges(wound, tmp
     ticks = near & (lum_a < lum_b - 10.0) & greyer
     # (the ticks made 181 of about 740 such pixels dark; the groove's shaded wall 53)
     assert ticks.sum() < 0.1 * near.sum(), f"dark ticks by the slit: {ticks.sum()} px"
+
+
+@pytest.mark.parametrize("wound_type", ["deep", "laceration"])
+def test_a_scar_is_matte_smooth_and_not_speckled_at_few_samples(wound, tmp_path, wound_type):
+    """Scar tissue is smooth but not wet: a roughness a little below the skin's (0.45 on the
+    patch), no coat; at 8 samples not speckled (its coat and
+    wound-bed subsurface speckled it): within 2 L* of its converged render."""
+    _, _, inside, e = look_of(tmp_path, wound_type, aspect=1.0 if wound_type == "deep" else 2.0)
+    e.age = "scarred"
+    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    core = erode(inside, 3)
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert 0.3 < np.median(rough[core]) < 0.45, f"scar roughness {np.median(rough[core]):.2f}"
+    coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
+    assert coat[core].max() < 0.05, f"a wet-looking scar: coat {coat[core].max():.2f}"
+    scene = bpy.context.scene
+    scene.cycles.samples = 8
+    few = lab(display(render(tmp_path, "scar8")))[..., 0]
+    scene.cycles.samples = 96
+    many = lab(display(render(tmp_path, "scar96")))[..., 0]
+    speckle = float(np.std((few - many)[core]))
+    # (with its coat, wound-bed subsurface and full bump: 4.1 L* for a deep wound, 3.5 a cut)
+    assert speckle < 2.0, f"a speckled scar at 8 samples: {speckle:.2f} L* from the converged one"
