@@ -710,7 +710,10 @@ def _template():
     # cells of a fine Voronoi: small dark-red dots); islands of intact skin (below)
     striae = b.node("ShaderNodeTexWave", "striae", wave_type="BANDS", bands_direction="Y")
     b.link(b.scaled(tex_uv, 1.0, 2.4), striae.inputs["Vector"])
-    striae.inputs["Scale"].default_value = 60.0
+    # ~30 striae across the chart (a scratch every ~0.7 mm on a 2 cm box): at 60 (~140) they
+    # were finer than a pixel at a close-up's scale, and EEVEE's few samples aliased them into
+    # wavy loops on the abrasion and a net on its scar (Cycles' many samples averaged them out)
+    striae.inputs["Scale"].default_value = 14.0
     striae.inputs["Distortion"].default_value = 0.4
     striae.inputs["Detail"].default_value = 2.0
     stroke = b.noise(b.scaled(tex_uv, 2.5, 18.0), 1.0, 2.0, "strokes")
