@@ -259,7 +259,7 @@ def look(
         "p_fray": t["fray"] * (1.0 - 0.5 * a["scar"]),
         # a scar's margin blends softly into the skin; its fine lines run along the angle
         "p_soft": 0.06 + 0.16 * a["scar"],
-        "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.3),
+        "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.0),
         "p_strip": t["scratch"] * a["crust"],
         "p_amp": 2.0 * shape.OUTLINES[wound_type][2],
         "p_halo_len": length + grow,
@@ -802,7 +802,8 @@ def _template():
     gran_col = b.mix(b.ramp(gran, 0.0, 0.5), P["p_gran_col"], (0.25, 0.01, 0.02, 1.0))
     col = b.mix(P["p_gran"], col, gran_col)
     scar_col = b.mix(0.4, skin_col, P["p_scar_col"])
-    scar_col = b.mix(b.math("MULTIPLY", striae.outputs["Fac"], 0.25), scar_col, skin_col)
+    # mottled by a soft noise, not by the striae's bands (a regular hatching on every scar)
+    scar_col = b.mix(b.math("MULTIPLY", peel_noise, 0.35), scar_col, skin_col)
     scar_col = b.mix(b.math("MULTIPLY", stria, P["p_scar_lines"]), scar_col, (0.95, 0.8, 0.76, 1))
     col = b.mix(P["p_scar"], col, scar_col)
 
