@@ -124,7 +124,7 @@ TYPES = {
         "scratch": 0.0,
         "blister": 0.0,
         "eschar": 1.0,
-        "char": 0.7,
+        "char": 1.0,
         "rough": 0.9,
         "sss": 0.0,
         "bump": 0.5,
@@ -132,7 +132,7 @@ TYPES = {
         "peel": 0.3,
         "island": 0.0,
         "rim": 0.0,
-        "waxy": 0.8,
+        "waxy": 1.0,
         "fray": 0.5,
     },
 }
@@ -168,14 +168,18 @@ HALO_BRUISE = {"abrasion": 0.5, "laceration": 0.25, "deep": 0.85, "burn_partial"
                "burn_full": 0.0}  # fmt: skip
 
 
+# a burn's crust: an eschar's dark, a partial burn's serous crust amber-brown
+BURN_CRUST = {"burn_full": (0.10, 0.05, 0.03), "burn_partial": (0.30, 0.13, 0.045)}
 FAT = (0.80, 0.56, 0.17)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
-BLISTER = (0.88, 0.72, 0.40)
-CHAR = (0.02, 0.015, 0.012)
+BLISTER = (0.90, 0.64, 0.42)  # the base through a film of serum
+CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
 SCAR = (0.85, 0.55, 0.52)  # pale pink, mixed with the skin
+
+BLISTER_MM = 1.5  # a blister's height at its top
 
 # Widths of the blends, as fractions of the centre depth.
 INFLAMED_BAND = 0.12
@@ -212,7 +216,6 @@ def look(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
     )
     length, width = shape.OUTLINES.get(wound_type, shape.OUTLINES["laceration"])[:2]
-    burn = wound_type.startswith("burn")
     rgba = lambda c: (*c[:3], 1.0)  # noqa: E731
     return {
         "p_dermis": rgba(t["dermis"]),
@@ -220,7 +223,7 @@ def look(
         "p_fat": rgba(FAT),
         "p_septa": rgba(SEPTA),
         "p_blood_col": rgba(BLOOD),
-        "p_crust_col": rgba(CRUST if not burn else (0.10, 0.05, 0.03)),
+        "p_crust_col": rgba(BURN_CRUST.get(wound_type, CRUST)),
         "p_blister_col": rgba(BLISTER),
         "p_char_col": rgba(CHAR),
         "p_gran_col": rgba(GRANULATION),
@@ -231,7 +234,7 @@ def look(
         "p_halo": strength,
         "p_blood": t["blood"] * a["blood"],
         "p_dry": a["dry"],
-        "p_crust": a["crust"] if not burn else 0.5 * a["crust"],
+        "p_crust": a["crust"] * (0.5 if wound_type == "burn_full" else 1.0),
         "p_pinpoint": t["pinpoint"] * (1.0 - a["scar"]) * (1.0 - 0.7 * a["crust"]),
         "p_scratch": t["scratch"] * (1.0 - a["scar"]),
         "p_blister": t["blister"] * (1.0 - a["crust"]) * (1.0 - a["gran"]) * (1.0 - a["scar"]),
@@ -240,10 +243,13 @@ def look(
         "p_gran": a["gran"],
         "p_scar": a["scar"],
         "p_peel": t["peel"] * (1.0 - a["scar"]),
+        # a healing partial burn's desquamation: flakes of dead epidermis over its crusts
+        "p_flake": t["blister"] * a["crust"],
+        "p_patchy": t["blister"],
         "p_rough": t["rough"] * (1.0 - 0.5 * a["scar"]) + 0.3 * a["crust"],
         "p_wet": t["wet"] * a["wet"],
         "p_sss": t["sss"],
-        "p_bump": t["bump"] * (1.0 - 0.7 * a["scar"]),
+        "p_bump": t["bump"] * (1.0 - a["scar"]),
         "p_len": length,
         "p_wid": width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
@@ -253,7 +259,7 @@ def look(
         "p_fray": t["fray"] * (1.0 - 0.5 * a["scar"]),
         # a scar's margin blends softly into the skin; its fine lines run along the angle
         "p_soft": 0.06 + 0.16 * a["scar"],
-        "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.3),
+        "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.0),
         "p_strip": t["scratch"] * a["crust"],
         "p_amp": 2.0 * shape.OUTLINES[wound_type][2],
         "p_halo_len": length + grow,
@@ -598,7 +604,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 8
+VERSION = 9
 
 
 def _template():
@@ -682,14 +688,17 @@ def _template():
     peel = b.math("MULTIPLY", peel, b.ramp(peel_noise, 0.35, 0.6), clamp=True)
     # the shallow margin: the pale cut epidermis of a cut, or (``p_rim`` 0) the pink of the
     # scraped or scalded papillary dermis, not a white ring
-    shallow = b.mix(
-        b.math("MULTIPLY", P["p_rim"], 2.5, clamp=True), b.mix(0.5, skin_col, P["p_dermis"]), epi
-    )
+    # (the pale cut epidermis is the rim's, below: a slit's tips, shallow across their whole
+    # width, showed it as a pale band that broke the tip off as a dash)
+    shallow = b.mix(b.math("ADD", 0.5, P["p_rim"], clamp=True), skin_col, P["p_dermis"])
     col = b.mix(f_derm, shallow, dermis)
     col = b.mix(peel, col, (0.9, 0.86, 0.78, 1.0))
     # the cut epidermis: a pale margin just inside the outline, broken (``p_rim``: cuts only)
     rim_f = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.6, 1.0, 0.0), P["p_rim"])
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(peel_noise, 0.3, 0.55), clamp=True)
+    # ... along its sides only: near a slit's tips the band just inside the outline spans the
+    # whole slit, and a pale band across it broke the tip off as a dash
+    rim_f = b.math("MULTIPLY", rim_f, b.ramp(tips, 0.15, 0.45))
     col = b.mix(rim_f, col, epi)
     lob = b.voronoi(tex_uv, 22.0, "DISTANCE_TO_EDGE", "lobules")
     lobule = b.mix(b.ramp(lob, 0.02, 0.12), P["p_septa"], P["p_fat"])
@@ -701,7 +710,10 @@ def _template():
     # cells of a fine Voronoi: small dark-red dots); islands of intact skin (below)
     striae = b.node("ShaderNodeTexWave", "striae", wave_type="BANDS", bands_direction="Y")
     b.link(b.scaled(tex_uv, 1.0, 2.4), striae.inputs["Vector"])
-    striae.inputs["Scale"].default_value = 60.0
+    # ~30 striae across the chart (a scratch every ~0.7 mm on a 2 cm box): at 60 (~140) they
+    # were finer than a pixel at a close-up's scale, and EEVEE's few samples aliased them into
+    # wavy loops on the abrasion and a net on its scar (Cycles' many samples averaged them out)
+    striae.inputs["Scale"].default_value = 14.0
     striae.inputs["Distortion"].default_value = 0.4
     striae.inputs["Detail"].default_value = 2.0
     stroke = b.noise(b.scaled(tex_uv, 2.5, 18.0), 1.0, 2.0, "strokes")
@@ -724,30 +736,64 @@ def _template():
 
     # burns: blisters (glossy domes of clear fluid over the moist base) with peeling
     # epidermis round their edges; eschar and char
-    blis = b.voronoi(tex_uv, 4.0, "F1", "blisters")
+    blis = b.voronoi(tex_uv, 4.5, "F1", "blisters")
     blis_noise = b.noise(tex_uv, 3.0, 2.0, "blister noise")
-    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.42, 0.55), P["p_blister"])
-    blis_f = b.math("MULTIPLY", b.ramp(blis, 0.42, 0.3), blis_on, name="blister")
-    # a blister is a dome under a thin roof: the base shows through, paler and yellower;
-    # raised (a dome from the cell's centre), glossy and translucent (below)
-    dome = b.weight(blis, 0.42, 0.0, blis_f)
+    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.32, 0.44), P["p_blister"])
+    blis_f = b.math("MULTIPLY", b.ramp(blis, 0.46, 0.34), blis_on, name="blister")
+    # a blister is a dome of clear fluid under a thin roof: the moist base shows through it,
+    # a little yellower (the serum); raised as a smooth dome from the cell's centre (the bump
+    # below), glossy (a highlight on each dome), translucent (subsurface through the fluid)
+    r = b.math("DIVIDE", blis, 0.46)
+    dome = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", r, r)), 0.0)
+    dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
+    dome = b.math("MULTIPLY", dome, blis_on)
     col = b.mix(b.math("MULTIPLY", blis_f, 0.6), col, P["p_blister_col"])
-    # the roof's torn, wrinkled edge: a ragged white-grey ring just outside the dome
-    ring = b.math("MULTIPLY", b.ramp(blis, 0.36, 0.44), b.ramp(blis, 0.56, 0.46))
-    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.3, 0.5)))
-    col = b.mix(b.math("MULTIPLY", ring, 0.7), col, (0.86, 0.80, 0.72, 1.0))
+    # the roof's torn edge: a thin, broken white-grey fringe of peeling epidermis round some
+    ring = b.math("MULTIPLY", b.ramp(blis, 0.42, 0.48), b.ramp(blis, 0.56, 0.5))
+    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.4, 0.55)))
+    col = b.mix(b.math("MULTIPLY", ring, 0.5), col, (0.86, 0.80, 0.72, 1.0))
+    # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
+    # coordinates warped by a coarse noise, each plate its own shade from the cell's random
+    # colour), dark brown leather going grey-black, split by thin, broken cracks; clearly
+    # charred black patches and waxy white areas where the dermis coagulated without charring
     char_noise = b.noise(tex_uv, 7.0, 4.0, "char noise")
-    eschar = b.mix(char_noise, (0.36, 0.24, 0.13, 1.0), (0.13, 0.075, 0.042, 1.0))
-    col = b.mix(P["p_eschar"], col, eschar)
-    # waxy white-tan patches, where the burn coagulated the dermis without charring it
-    waxy_f = b.weight(peel_noise, 0.5, 0.6, P["p_waxy"])
-    col = b.mix(waxy_f, col, (0.66, 0.55, 0.40, 1.0))
-    # eschar: dry leathery plates split by cracks that show the red-brown tissue below
-    plates = b.voronoi(tex_uv, 12.0, "DISTANCE_TO_EDGE", "eschar cracks")
-    crack = b.weight(plates, 0.07, 0.0, P["p_eschar"])
-    crack = b.math("MULTIPLY", crack, b.ramp(char_noise, 0.3, 0.5), clamp=True)
-    col = b.mix(crack, col, (0.22, 0.05, 0.03, 1.0))
-    char_f = b.weight(char_noise, 0.6, 0.68, P["p_char"])
+    warp = b.node("ShaderNodeTexNoise", "eschar warp")
+    b.link(tex_uv, warp.inputs["Vector"])
+    warp.inputs["Scale"].default_value = 3.0
+    warp.inputs["Detail"].default_value = 2.0
+    warped = b.node("ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+    b.link(warp.outputs["Color"], warped.inputs[0])
+    warped.inputs[1].default_value = (0.35, 0.35, 0.35)
+    b.link(tex_uv, warped.inputs[2])
+    plate_node = b.node("ShaderNodeTexVoronoi", "eschar plates", feature="F1")
+    b.link(warped.outputs["Vector"], plate_node.inputs["Vector"])
+    plate_node.inputs["Scale"].default_value = 9.0
+    plate_shade = b.node("ShaderNodeSeparateColor")
+    b.link(plate_node.outputs["Color"], plate_shade.inputs[0])
+    crack_node = b.node("ShaderNodeTexVoronoi", "eschar cracks", feature="DISTANCE_TO_EDGE")
+    b.link(warped.outputs["Vector"], crack_node.inputs["Vector"])
+    crack_node.inputs["Scale"].default_value = 9.0
+    plates = crack_node.outputs["Distance"]
+    # each plate's own random values (its cell's colour), broken by the coarse noise: the
+    # leather's tone (blue), charred black plates and patches (red), waxy white ones (green);
+    # uniform per plate, so their shares hold whatever the noise does over one wound
+    jitter = b.math("SUBTRACT", char_noise, 0.5)
+    tone = b.math("ADD", plate_shade.outputs[2], b.math("MULTIPLY", jitter, 2.0))
+    tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 1.2))
+    leather = b.mix(b.ramp(tone, 0.0, 1.0), (0.16, 0.08, 0.035, 1.0), (0.05, 0.038, 0.03, 1.0))
+    col = b.mix(P["p_eschar"], col, leather)
+    waxy_noise = b.noise(tex_uv, 5.0, 3.0, "waxy noise")
+    waxy_field = b.math(
+        "ADD", plate_shade.outputs[1], b.math("MULTIPLY", b.math("SUBTRACT", waxy_noise, 0.5), 1.5)
+    )
+    waxy_f = b.weight(waxy_field, 0.16, 0.1, P["p_waxy"])
+    col = b.mix(waxy_f, col, (0.62, 0.56, 0.44, 1.0))
+    # the cracks: thin, varying, broken where the coarse noise is low
+    crack = b.weight(plates, 0.05, 0.0, P["p_eschar"])
+    crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), clamp=True)
+    col = b.mix(crack, col, (0.10, 0.025, 0.015, 1.0))
+    char_field = b.math("ADD", plate_shade.outputs[0], b.math("MULTIPLY", jitter, 1.5))
+    char_f = b.weight(char_field, 0.72, 0.78, P["p_char"])
     col = b.mix(char_f, col, P["p_char_col"])
 
     # age: granulation (beefy red, granular), scar (pale pink, from the skin colour, with fine
@@ -756,7 +802,8 @@ def _template():
     gran_col = b.mix(b.ramp(gran, 0.0, 0.5), P["p_gran_col"], (0.25, 0.01, 0.02, 1.0))
     col = b.mix(P["p_gran"], col, gran_col)
     scar_col = b.mix(0.4, skin_col, P["p_scar_col"])
-    scar_col = b.mix(b.math("MULTIPLY", striae.outputs["Fac"], 0.25), scar_col, skin_col)
+    # mottled by a soft noise, not by the striae's bands (a regular hatching on every scar)
+    scar_col = b.mix(b.math("MULTIPLY", peel_noise, 0.35), scar_col, skin_col)
     scar_col = b.mix(b.math("MULTIPLY", stria, P["p_scar_lines"]), scar_col, (0.95, 0.8, 0.76, 1))
     col = b.mix(P["p_scar"], col, scar_col)
 
@@ -770,11 +817,18 @@ def _template():
     col = b.mix(pool, col, blood_col)
     # a drying abrasion's bed between its crusts: serous, yellower and paler
     col = b.mix(b.math("MULTIPLY", P["p_strip"], 0.7), col, (0.72, 0.30, 0.20, 1.0))
-    crust_f = b.weight(pool_noise, 0.25, 0.45, P["p_crust"])
+    crust_lo = b.math("ADD", 0.25, b.math("MULTIPLY", P["p_patchy"], 0.12))  # patchier crusts
+    crust_f = b.math(
+        "MULTIPLY", b.ramp(pool_noise, crust_lo, b.math("ADD", crust_lo, 0.12)), P["p_crust"]
+    )
     strip = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.8), P["p_strip"])
     crust_f = b.fmix(P["p_strip"], crust_f, b.math("MULTIPLY", strip, b.ramp(stroke, 0.3, 0.45)))
     crust_col = b.mix(b.math("MULTIPLY", char_noise, 0.6), P["p_crust_col"], (0.18, 0.07, 0.03, 1))
     col = b.mix(crust_f, col, crust_col)
+    # flakes of dead epidermis peeling off a healing partial burn (``p_flake``)
+    flake = b.weight(peel_noise, 0.56, 0.6, P["p_flake"])
+    flake = b.math("MULTIPLY", flake, b.ramp(bed_noise, 0.4, 0.5), clamp=True)
+    col = b.mix(flake, col, (0.84, 0.78, 0.68, 1.0))
 
     # patchy epidermis loss: islands of intact skin inside the outline (they show the skin,
     # reddened by the halo); more towards the margin
@@ -810,15 +864,18 @@ def _template():
     rough = b.fmix(wet_pool, rough, 0.06)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
-    rough = b.fmix(P["p_scar"], rough, 0.3)  # a scar is smoother and shinier than skin
+    rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
     rough = b.fmix(m_open, 0.5, rough)
     wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", P["p_wet"], 0.4))
-    coat = b.math("MAXIMUM", b.math("MAXIMUM", wet, blis_f), b.math("MULTIPLY", P["p_scar"], 0.3))
-    coat = b.math("MULTIPLY", coat, m_open)
+    coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
+    # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
+    sss = b.fmix(b.math("MULTIPLY", P["p_scar"], m_open), sss, 0.15)
     # the bed's relief: broad undulations (a fine grain would glitter where the bed is wet)
-    height = b.math("ADD", b.math("MULTIPLY", pool_noise, depth), b.math("MULTIPLY", dome, 2.5))
-    relief = b.math("SUBTRACT", b.math("MULTIPLY", char_noise, P["p_eschar"]), crack)
+    height = b.math("MULTIPLY", pool_noise, depth)
+    # the eschar's plates: each raised by its own amount, split by the cracks
+    plate_h = b.math("ADD", char_noise, b.math("MULTIPLY", plate_shade.outputs[2], 0.5))
+    relief = b.math("SUBTRACT", b.math("MULTIPLY", plate_h, P["p_eschar"]), crack)
     relief = b.math("SUBTRACT", relief, b.math("MULTIPLY", stria_f, 0.8))
     relief = b.math("ADD", relief, b.math("MULTIPLY", ring, 0.6))
     height = b.math("ADD", height, relief)
@@ -826,19 +883,29 @@ def _template():
         "SUBTRACT", height, b.math("MULTIPLY", stria, b.math("MULTIPLY", P["p_scar_lines"], 0.5))
     )
     bump = b.node("ShaderNodeBump", "bump")
-    bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.3))
+    bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.05))
     b.link(b.math("MULTIPLY", m_open, bump_amount), bump.inputs["Strength"])
+    # the blisters: domes BLISTER_MM high (``set_unit`` sets the distance in scene units)
+    domes = b.node("ShaderNodeBump", "blister domes")
+    b.link(b.math("MULTIPLY", m_open, blis_on), domes.inputs["Strength"])
+    b.link(dome, domes.inputs["Height"])
+    b.link(bump.outputs["Normal"], domes.inputs["Normal"])
     b.link(height, bump.inputs["Height"])
 
     bsdf = b.node("ShaderNodeBsdfPrincipled", "bsdf")
     b.link(colour, bsdf.inputs["Base Color"])
     b.link(rough, bsdf.inputs["Roughness"])
+    # a dry eschar is dull, char duller still: less specular (a charred patch stays black)
+    spec = b.fmix(b.math("MULTIPLY", P["p_eschar"], m_open), 0.5, 0.3)
+    b.link(
+        b.fmix(b.math("MULTIPLY", char_f, m_open), spec, 0.08), bsdf.inputs["Specular IOR Level"]
+    )
     b.link(coat, bsdf.inputs["Coat Weight"])
     bsdf.inputs["Coat Roughness"].default_value = 0.05
     b.link(sss, bsdf.inputs["Subsurface Weight"])
     bsdf.inputs["Subsurface Radius"].default_value = (1.0, 0.25, 0.12)
     bsdf.inputs["Subsurface Scale"].default_value = 0.001
-    b.link(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    b.link(domes.outputs["Normal"], bsdf.inputs["Normal"])
 
     cover = b.math("MAXIMUM", m_open, halo)
     blend = b.node("ShaderNodeMixShader", "blend")
@@ -933,6 +1000,9 @@ def set_unit(mat, mm: float) -> None:
     bsdf = mat.node_tree.nodes.get("bsdf")
     if bsdf is not None:
         _set(bsdf.inputs["Subsurface Scale"], mm)
+    domes = mat.node_tree.nodes.get("blister domes")
+    if domes is not None:
+        _set(domes.inputs["Distance"], BLISTER_MM * mm)
 
 
 def remove(mat) -> None:

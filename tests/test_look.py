@@ -606,25 +606,55 @@ def test_an_older_abrasion_crusts_in_strips_along_its_striae(wound, tmp_path):
     assert ratio > 1.5, f"the crust is not in strips along the scratches: {ratio:.2f}"
 
 
+def display(linear):
+    """Linear RGB to sRGB display values: ``render`` returns the 16-bit PNG's pixels as
+    Blender loads them, linearised, where ``lab`` expects display values."""
+    linear = np.clip(linear, 0.0, 1.0)
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+
+
 def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(wound, tmp_path):
+    """Dry leathery eschar as a medical artist draws it: dark brown to grey-black leather in
+    irregular plates, clearly charred black patches, waxy white areas, matte; no blood; an
+    irregular margin and a wide erythema round it. L*a*b* of the display values."""
     before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
-    c = lab(after)
+    c = lab(display(after))
     lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
     core = erode(inside, 2)
-    black = (lum[core] < 12.0).mean()
-    assert 0.03 < black < 0.4, f"charred patches: {black:.0%} of the eschar"
-    waxy = ((lum > 45.0) & (chroma < 35.0))[core].mean()
-    assert waxy > 0.03, f"waxy white-tan patches: {waxy:.1%}"
-    blood = ((c[..., 1] > 35.0) & (lum < 40.0))[core].mean()
+    black = (lum < 18.0) & core
+    assert 0.05 < black.sum() / core.sum() < 0.4, f"charred: {black.sum() / core.sum():.0%}"
+    char_patches = components(black)
+    assert (char_patches >= 20).sum() >= 2, f"charred patches: {sorted(char_patches)[-4:]}"
+    waxy = core & (lum > 60.0) & (chroma < 30.0)
+    assert waxy.sum() / core.sum() > 0.04, f"waxy white areas: {waxy.sum() / core.sum():.1%}"
+    blood = ((c[..., 1] > 35.0) & (lum < 50.0))[core].mean()
     assert blood < 0.01, f"a full burn does not bleed: {blood:.1%} blood-red"
-    assert lum[core].std() > 6.0, f"an even eschar: L* spread {lum[core].std():.1f}"
+    # dark leather, brown to grey-black, not a tan: the eschar between its char and waxy
+    # areas (a light tan eschar, linear (0.36, 0.24, 0.13), reads L* 60, C* 25 here)
+    leather = core & ~black & ~waxy
+    assert np.median(lum[leather]) < 45.0, f"a light eschar: L* {np.median(lum[leather]):.1f}"
+    assert np.median(chroma[leather]) < 20.0, f"a tan eschar: C* {np.median(chroma[leather]):.1f}"
+    # irregular plates, not an even cobblestone: at the scale of a few plates (a 9-pixel box
+    # blur) the eschar still varies, in broad patches of char, leather and waxy white
+    k = 9
+    h, w = lum.shape
+    blur = sum(lum[a : h - k + 1 + a, b : w - k + 1 + b] for a in range(k) for b in range(k))
+    blur /= k * k
+    inner = erode(core, k // 2)[k // 2 : h - k // 2, k // 2 : w - k // 2]
+    assert blur[inner].std() > 8.0, f"an even eschar: blurred L* spread {blur[inner].std():.1f}"
     # an irregular margin: the outline's length against a circle's of the same area
     edge = (inside & ~erode(inside, 1)).sum()
     q = edge**2 / (4 * np.pi * inside.sum())
     assert q > 1.3, f"a round, smooth margin: {q:.2f}"
     # the erythema round it: skin visibly reddened over more than the burn's own area
-    ring = (delta_e(before, after) > 6.0) & ~dilate(inside, 1)
+    ring = (delta_e(display(before), display(after)) > 6.0) & ~dilate(inside, 1)
     assert ring.sum() > inside.sum(), f"erythema {ring.sum()} px round a {inside.sum()} px burn"
+    # matte, dry: no wet sheen, no coat
+    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert np.median(rough[core]) > 0.8 and rough[core].min() > 0.6, "a glossy eschar"
+    coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
+    assert coat[core].max() < 0.05, f"a wet eschar: coat {coat[core].max():.2f}"
 
 
 def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_base(
@@ -656,6 +686,32 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
+    # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
+    # shaded side, a highlight on top) while the base round them faces up
+    dome = erode(blister, 1)
+    spread = np.percentile(lum[dome], 95) - np.percentile(lum[dome], 5)
+    assert spread > 15.0, f"flat blisters: L* spread {spread:.1f}"
+    normal = nt.nodes["bsdf"].inputs["Normal"].links[0].from_socket
+    tilt = display(emitted(tmp_path, "normal", normal))[..., 2]  # its z (facing up: 1)
+    assert np.percentile(tilt[dome], 10) < 0.9 < np.median(tilt[base]), "the domes are not raised"
+
+
+def test_a_scabbed_partial_burn_has_crusts_and_peeling_flakes(wound, tmp_path):
+    """Days old, a partial burn is not a flat pink disc: amber-brown crust patches over part
+    of it, the moist pink between them, and pale flakes of peeling epidermis."""
+    _, after, inside, _ = look_of(tmp_path, "burn_partial", age="scabbed", aspect=1.0)
+    c = lab(display(after))
+    lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
+    core = erode(inside, 2)
+    hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))
+    crust = core & (lum < 50.0) & (hue > 35.0)  # brown: darker and yellower than the base
+    pink = core & (lum > 50.0) & (c[..., 1] > 20.0) & (hue < 40.0)
+    flakes = core & (lum > 70.0) & (chroma < 20.0)
+    share = {k: m.sum() / core.sum() for k, m in (("crust", crust), ("pink", pink),
+                                                   ("flakes", flakes))}  # fmt: skip
+    assert 0.15 < share["crust"] < 0.85 and share["pink"] > 0.1, share
+    assert 0.01 < share["flakes"] < 0.25, share
+    assert lum[core].std() > 8.0, f"an even disc: L* spread {lum[core].std():.1f}"
 
 
 @pytest.mark.parametrize("tone", ["I", "III", "VI"])
@@ -727,3 +783,75 @@ def test_a_scar_has_a_soft_margin_a_sheen_and_the_skins_colour(wound, tmp_path):
     de = delta_e(before, after)[core]
     assert 3.0 < np.median(de) < 25.0, f"the scar against the skin: ΔE {np.median(de):.1f}"
     assert np.median(lab(after)[..., 0][core]) > np.median(lab(before)[..., 0][core]), "not pale"
+
+
+def test_a_laceration_is_one_unbroken_slit_without_ticks_on_its_edges(wound, tmp_path):
+    """The demo's cut on the head's coarse cheek (aspect 3, 60°), lit from above: its dark
+    red runs unbroken to both tips (a pale band across a tip broke it into dashes), and the
+    skin just outside its outline has no dark ticks (a cut's walls, folded along the coarse
+    faces past the slit's colour)."""
+    import math
+
+    obj, _ = head_wound("laceration", aspect=3.0, angle=math.radians(60), level_size=2.5)
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 160
+    scene.cycles.samples = 16
+    sun = bpy.data.objects["Sun"]
+    from mathutils import Vector
+
+    cam = scene.camera
+    bpy.context.view_layer.update()
+    normal = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))  # towards the camera
+    towards = (normal + Vector((0.0, 0.0, 0.8))).normalized()  # from above, not head-on
+    sun.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
+    sun.data.energy = 3.0
+    after = render(tmp_path, "after")
+    nt = bpy.data.materials["Wound"].node_tree
+    sun.hide_render, world = True, scene.world
+    scene.world = None  # only the emission shows
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    sun.hide_render, scene.world = False, world
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
+    object_mode()
+    before = render(tmp_path, "before")
+    c_a, c_b = lab(display(after)), lab(display(before))
+    lum_a, lum_b = c_a[..., 0], c_b[..., 0]
+    assert inside.sum() > 60, "the slit fills too little of the view to judge"
+    red = inside & (lum_a < lum_b - 15.0)
+    sizes = components(red)
+    assert sizes.max() > 0.95 * sizes.sum(), f"the slit breaks into pieces: {sorted(sizes)[-4:]}"
+    ys, xs = np.nonzero(inside)
+    ry, rx = np.nonzero(red)
+    axis = np.array([np.ptp(xs), np.ptp(ys)], float)
+    reach = np.hypot(np.ptp(rx), np.ptp(ry)) / np.hypot(*axis)
+    assert reach > 0.85, f"the red stops short of the tips: {reach:.0%} of the slit's length"
+    near = dilate(inside, 6) & ~dilate(inside, 2)  # off the cut's own walls
+    # darker and no redder: shadowed skin, not the cut's thin erythema
+    greyer = np.hypot(c_a[..., 1], c_a[..., 2]) < np.hypot(c_b[..., 1], c_b[..., 2]) + 4.0
+    ticks = near & (lum_a < lum_b - 10.0) & greyer
+    # (the ticks made 181 of about 740 such pixels dark; the groove's shaded wall 53)
+    assert ticks.sum() < 0.1 * near.sum(), f"dark ticks by the slit: {ticks.sum()} px"
+
+
+@pytest.mark.parametrize("wound_type", ["deep", "laceration"])
+def test_a_scar_is_matte_smooth_and_not_speckled_at_few_samples(wound, tmp_path, wound_type):
+    """Scar tissue is smooth but not wet: a roughness a little below the skin's (0.45 on the
+    patch), no coat; at 8 samples not speckled (its coat and
+    wound-bed subsurface speckled it): within 2 L* of its converged render."""
+    _, _, inside, e = look_of(tmp_path, wound_type, aspect=1.0 if wound_type == "deep" else 2.0)
+    e.age = "scarred"
+    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    core = erode(inside, 3)
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert 0.3 < np.median(rough[core]) < 0.45, f"scar roughness {np.median(rough[core]):.2f}"
+    coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
+    assert coat[core].max() < 0.05, f"a wet-looking scar: coat {coat[core].max():.2f}"
+    scene = bpy.context.scene
+    scene.cycles.samples = 8
+    few = lab(display(render(tmp_path, "scar8")))[..., 0]
+    scene.cycles.samples = 96
+    many = lab(display(render(tmp_path, "scar96")))[..., 0]
+    speckle = float(np.std((few - many)[core]))
+    # (with its coat, wound-bed subsurface and full bump: 4.1 L* for a deep wound, 3.5 a cut)
+    assert speckle < 2.0, f"a speckled scar at 8 samples: {speckle:.2f} L* from the converged one"
