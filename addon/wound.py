@@ -5,8 +5,10 @@ A wound named ``W`` leaves on its object:
   fraction 0..1), the INT face attributes ``W_level`` (-1 outside), ``W_saved_material``
   (each covered face's material before the wound, -1 outside) and ``W_seed`` (the write's
   stamp on the seed face), the UV map ``W_UV``, the material ``W`` on the tagged faces (a new
-  slot; faces outside keep theirs) and the Displace modifier ``W`` (normal direction, group
-  ``W_depth``, mid level 0, strength = -depth in scene units). Its settings live in
+  slot; faces outside keep theirs), the Displace modifier ``W`` (normal direction, group
+  ``W_depth``, mid level 0, strength = -depth in scene units) and, right after it, the halo
+  band's swelling: the vertex group and Displace modifier ``W_swell`` (strength + the age's
+  swelling, ``SWELL_MM``). Its settings live in
   ``obj.wounds[W]`` (``properties.WOUND_PG_settings``). The face attributes move with their
   faces through any edit of the mesh, so the wound finds its faces, their materials and its
   seed again at their new indices.
@@ -17,7 +19,7 @@ groups cannot be written in Edit Mode and mesh arrays are stale there); a functi
 another mode leaves it and comes back.
 
 ``apply_wound`` bakes the displacement into the mesh and ends the wound's life as a live
-wound: the modifier is applied and the entry removed (with ``W_seed`` and
+wound: the modifiers are applied and the entry removed (with ``W_seed`` and
 ``W_saved_material``), while the vertex groups, ``W_level``, ``W_UV`` and the material stay as
 plain data, so the baked wound keeps its look.
 """
@@ -164,6 +166,7 @@ def names(w: str, levels: int) -> dict[str, object]:
         "uv": f"{w}_UV",
         "material": w,
         "modifier": w,
+        "swell": f"{w}_swell",  # the halo band's raise: vertex group and Displace modifier
     }
 
 
@@ -183,6 +186,8 @@ def _name_taken(obj, name: str) -> bool:
     return (
         name in obj.wounds
         or n["depth"] in obj.vertex_groups
+        or n["swell"] in obj.vertex_groups
+        or n["swell"] in obj.modifiers
         or bool(_level_groups(obj, name))
         or n["level_attr"] in me.attributes
         or n["seed"] in me.attributes
@@ -238,6 +243,7 @@ class Plan:
     rim: np.ndarray | None = None
     tag: object = None
     step: float | str | None = None
+    swell: np.ndarray | None = None  # float32, the halo band's raise (``swell_weights``)
 
 
 CHECK_ENV = "WOUND_SYNTHESIS_CHECK"
@@ -410,7 +416,32 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
         rim,
         tag,
         step,
+        swell_weights(vlev, L, mask, halo),
     )
+
+
+# The mild swelling of a fresh wound's halo band, in mm of raise where the halo is whole (a
+# second Displace modifier, ``W_swell``, on the band outside the outline); the ages not named
+# here do not swell (the oedema is gone once the wound scabs).
+SWELL_MM = {"fresh": 0.5, "clotted": 0.3}
+
+
+def swell_scene_units(obj, s: Settings) -> float:
+    """The halo band's raise at wound ``s``'s age, in Blender units."""
+    return skin.mm_to_scene_units(SWELL_MM.get(s.age, 0.0), _scale_length(obj))
+
+
+def swell_weights(vlev, L: int, mask, halo) -> np.ndarray:
+    """Per wound vertex, the raise fraction of the halo band outside the outline: a soft ridge
+    ``4 h (1 - h) (1 - mask)`` of the halo weight ``h`` (1 at the outline, falling off outward),
+    so the raise is 0 at the wound's margin, whole half-way out and 0 again where the halo
+    ends; 0 on the outermost level (the footprint's rim stays where it is); in steps of
+    1/WEIGHT_STEPS like the depth."""
+    h = np.asarray(halo, dtype=np.float64)
+    band = 4.0 * h * (1.0 - h) * (1.0 - np.asarray(mask, dtype=np.float64))
+    band[np.asarray(vlev) >= L] = 0.0
+    steps = skin.WEIGHT_STEPS
+    return (np.round(np.clip(band, 0.0, 1.0) * steps) / steps).astype(np.float32)
 
 
 def look_weights(vlev, L: int, rim, vuv, s: Settings):
@@ -792,16 +823,22 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
             obj.vertex_groups.remove(vg)
 
     # depth weights
-    vg = obj.vertex_groups.get(n["depth"])
-    if vg is None:
-        vg = obj.vertex_groups.new(name=n["depth"])
-        writer.set_group(vg, np.empty(0, dtype=np.int64), p.vertices, p.weights)
-    elif shown is not None:  # only the weights that differ
-        gone, differs = _changes(shown.vertices, shown.weights, p.vertices, p.weights)
-        writer.set_group(vg, gone, p.vertices[differs], p.weights[differs])
-    else:
-        old = everything if everything is not None else old_vertices(slice(None))
-        writer.set_group(vg, old, p.vertices, p.weights)
+    for key, weights, before in (
+        (n["depth"], p.weights, None if shown is None else shown.weights),
+        (n["swell"], p.swell, None if shown is None else shown.swell),
+    ):
+        if weights is None:
+            continue
+        vg = obj.vertex_groups.get(key)
+        if vg is None:
+            vg = obj.vertex_groups.new(name=key)
+            writer.set_group(vg, np.empty(0, dtype=np.int64), p.vertices, weights)
+        elif before is not None:  # only the weights that differ
+            gone, differs = _changes(shown.vertices, before, p.vertices, weights)
+            writer.set_group(vg, gone, p.vertices[differs], weights[differs])
+        else:
+            old = everything if everything is not None else old_vertices(slice(None))
+            writer.set_group(vg, old, p.vertices, weights)
     looked = []
 
     def old_look():
@@ -880,6 +917,7 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     _set_originals(me, mat, n["saved"], writer.face_ints(n["saved"], p.faces))
 
     _displace(obj, w, p.depth)  # the displacement, live
+    _swell(obj, w, swell_scene_units(obj, s))
 
     entry.face = int(s.face)
     entry.levels_reached = p.levels_reached
@@ -919,6 +957,26 @@ def _set_look_values(writer, n, p: Plan, shown: Plan | None, old_look) -> None:
             vertex_data.set_point_floats(writer, key, gone, p.vertices[differs], values[differs])
             continue
         vertex_data.set_point_floats(writer, key, old_look(), p.vertices, values)
+
+
+def _swell(obj, w: str, height: float):
+    """Wound ``w``'s swelling modifier ``W_swell``, made if missing (right after the wound's
+    own Displace): along the normal by ``height`` scene units times the ``W_swell`` group."""
+    name = names(w, 0)["swell"]
+    mods = obj.modifiers
+    mod = mods.get(name)
+    if mod is None or mod.type != "DISPLACE":
+        mod = mods.new(name, "DISPLACE")
+        at = mods.find(w)
+        if 0 <= at < len(mods) - 2:
+            mods.move(len(mods) - 1, at + 1)
+    mod.direction = "NORMAL"
+    mod.vertex_group = name
+    mod.mid_level = 0.0
+    mod.strength = height
+    mod.texture = None
+    mod.show_in_editmode = False
+    return mod
 
 
 def _displace(obj, w: str, depth: float):
@@ -1128,7 +1186,8 @@ def _retune(obj, entry, values: dict) -> bool:
             mesh_bridge.count("spot_checked")
         vlev, rim, vuv = old.vertex_levels, old.rim, old.vertex_uv
         weights, mask, halo = look_weights(vlev, old.levels_reached, rim, vuv, s)
-        p = replace(p, weights=weights, mask=mask, halo=halo, exact=exact)
+        swell = swell_weights(vlev, old.levels_reached, mask, halo)
+        p = replace(p, weights=weights, mask=mask, halo=halo, swell=swell, exact=exact)
     with suspended():
         _write_look(obj, w, p, s, entry, last, old if p.weights is not old.weights else None)
     mesh_bridge.count("retuned")
@@ -1149,12 +1208,18 @@ def _write_look(obj, w: str, p: Plan, s: Settings, entry, last: Last, shown: Pla
             if edit
             else mesh_bridge.MeshWriter(obj)
         )
-        vg = obj.vertex_groups.get(n["depth"])
-        gone, differs = _changes(shown.vertices, shown.weights, p.vertices, p.weights)
-        if vg is None:
-            vg = obj.vertex_groups.new(name=n["depth"])
-            gone, differs = gone[:0], np.ones(len(p.vertices), dtype=bool)
-        writer.set_group(vg, gone, p.vertices[differs], p.weights[differs])
+        for key, weights, before in (
+            (n["depth"], p.weights, shown.weights),
+            (n["swell"], p.swell, shown.swell),
+        ):
+            vg = obj.vertex_groups.get(key)
+            if vg is None or before is None:
+                if vg is None:
+                    vg = obj.vertex_groups.new(name=key)
+                writer.set_group(vg, shown.vertices, p.vertices, weights)
+                continue
+            gone, differs = _changes(shown.vertices, before, p.vertices, weights)
+            writer.set_group(vg, gone, p.vertices[differs], weights[differs])
         _set_look_values(writer, n, p, shown, lambda: shown.vertices)
     mat = entry.material
     material.update(
@@ -1163,6 +1228,7 @@ def _write_look(obj, w: str, p: Plan, s: Settings, entry, last: Last, shown: Pla
     )  # fmt: skip
     material.set_unit(mat, skin.mm_to_scene_units(1.0, _scale_length(obj)))
     _displace(obj, w, p.depth)
+    _swell(obj, w, swell_scene_units(obj, s))
     state = _state(s, p)
     stamp = _stamp_for(entry, state)
     seed = int(s.face)
@@ -1233,18 +1299,20 @@ def remove_wound(obj, name) -> None:
             vg = obj.vertex_groups.get(f"{w}_L{lvl}")
             if vg is not None:
                 obj.vertex_groups.remove(vg)
-        vg = obj.vertex_groups.get(n["depth"])
-        if vg is not None:
-            obj.vertex_groups.remove(vg)
+        for key in (n["depth"], n["swell"]):
+            vg = obj.vertex_groups.get(key)
+            if vg is not None:
+                obj.vertex_groups.remove(vg)
         for key in (n["level_attr"], n["seed"], n["saved"], n["uv"], n["mask"], n["halo"],
                     n["bed"]):  # fmt: skip
             attr = me.attributes.get(key)
             if attr is not None:
                 me.attributes.remove(attr)
         _remember_place(obj, w)
-        mod = obj.modifiers.get(n["modifier"])
-        if mod is not None:
-            obj.modifiers.remove(mod)
+        for key in (n["modifier"], n["swell"]):
+            mod = obj.modifiers.get(key)
+            if mod is not None:
+                obj.modifiers.remove(mod)
         entry.material = None  # the pointer is a user of the material too
         obj.wounds.remove(obj.wounds.find(w))
         _LAST.pop((me.session_uid, w), None)
@@ -1272,9 +1340,12 @@ def apply_wound(obj, name) -> None:
         raise WoundError(f"wound {w!r} has no Displace modifier to apply")
     with object_mode(obj), suspended():
         _remember_place(obj, w)
+        swell = names(w, 0)["swell"]
+        mods = [w] + ([swell] if swell in obj.modifiers else [])
         try:
             with bpy.context.temp_override(object=obj, active_object=obj, selected_objects=[obj]):
-                bpy.ops.object.modifier_apply(modifier=w)
+                for key in mods:  # the cut, then the halo band's swelling
+                    bpy.ops.object.modifier_apply(modifier=key)
         except RuntimeError as exc:  # Blender refused (hidden object, shape keys, ...)
             raise WoundError(f"cannot apply {w!r}: {exc}") from exc
         n = names(w, 0)
@@ -1344,9 +1415,10 @@ def _drop(obj, entry) -> None:
     its material goes only if nothing uses it."""
     w = entry.name
     with suspended():
-        mod = obj.modifiers.get(w)
-        if mod is not None:
-            obj.modifiers.remove(mod)
+        for key in (w, names(w, 0)["swell"]):
+            mod = obj.modifiers.get(key)
+            if mod is not None:
+                obj.modifiers.remove(mod)
         mat = entry.material
         entry.material = None
         obj.wounds.remove(obj.wounds.find(w))
@@ -1373,6 +1445,7 @@ def _show(obj, entry, face: int, stamp: int, record: dict) -> None:
         entry.error = ""
         s = settings_of(entry)
         _displace(obj, w, depth_scene_units(obj, s))
+        _swell(obj, w, swell_scene_units(obj, s))
         if entry.material is None:
             entry.material = bpy.data.materials.get(_written(obj, w).get("material") or w)
         if entry.material is not None:

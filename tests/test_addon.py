@@ -720,3 +720,54 @@ def test_a_type_change_rewrites_what_the_type_decides(suzanne, bridge, wound, mo
     assert back["weights"] == before["weights"]
     assert {k: v for k, v in back["attributes"].items() if k != "Wound_seed"} == {
         k: v for k, v in before["attributes"].items() if k != "Wound_seed"}  # fmt: skip
+
+
+def test_a_fresh_wound_raises_its_halo_band_and_a_scab_does_not(suzanne, wound):
+    """The halo band outside the outline is raised along the normal by ``W_swell`` times the
+    age's swelling (fresh 0.5 mm, clotted 0.3 mm, later ages none): a second Displace
+    modifier, applied with Apply Wound and removed with the wound."""
+    bpy.context.scene.unit_settings.scale_length = 0.01  # 1 unit = 1 cm
+    seed = suzanne["seed_face"]
+    base = evaluated_positions(suzanne)
+    before = snapshot(suzanne)
+    add_from_edit_mode(suzanne, seed, level=5, wound_type="burn_partial", age="fresh")
+    mods = [m.name for m in suzanne.modifiers]
+    assert mods[-2:] == ["Wound", "Wound_swell"]
+    swell = group_weights(suzanne, "Wound_swell")
+    depth = group_weights(suzanne, "Wound_depth")
+    band = np.array(sorted(v for v, x in swell.items() if x > 0 and depth.get(v, 0.0) == 0.0))
+    assert len(band) > 10
+    height = {v: swell[v] * 0.5e-3 / 0.01 for v in band.tolist()}  # scene units
+    moved = evaluated_positions(suzanne) - base
+    np.testing.assert_allclose(
+        np.linalg.norm(moved[band], axis=1), [height[v] for v in band.tolist()], atol=1e-6
+    )
+    normals = np.array([suzanne.data.vertices[v].normal[:] for v in band.tolist()])
+    assert (np.einsum("ij,ij->i", moved[band], normals) > 0).all(), "raised, not cut"
+    outside = np.setdiff1d(np.arange(len(base)), np.fromiter(swell, np.int64))
+    assert np.abs(moved[outside]).max() == 0.0
+    e = suzanne.wounds[0]
+    e.age = "clotted"
+    moved = evaluated_positions(suzanne) - base
+    np.testing.assert_allclose(
+        np.linalg.norm(moved[band], axis=1), [0.6 * height[v] for v in band.tolist()], atol=1e-6
+    )
+    e.age = "scabbed"
+    moved = evaluated_positions(suzanne) - base
+    assert np.abs(moved[band]).max() == 0.0
+    e.age = "fresh"
+    expect = evaluated_positions(suzanne)
+    wound.apply_wound(suzanne, "Wound")
+    pos, _, _ = mesh_arrays(suzanne.data)
+    np.testing.assert_allclose(pos, expect, atol=1e-6)
+    assert not any(m.type == "DISPLACE" for m in suzanne.modifiers)
+    # a second wound, removed: its swelling group and modifier go with it
+    bpy.ops.ed.undo_push(message="applied")
+    state = snapshot(suzanne)
+    add_from_edit_mode(suzanne, seed, level=3)
+    again = suzanne.wounds[0].name
+    assert again != "Wound", "the baked wound's data keeps its name taken"
+    assert f"{again}_swell" in suzanne.modifiers and f"{again}_swell" in suzanne.vertex_groups
+    wound.remove_wound(suzanne, again)
+    assert snapshot(suzanne) == state
+    assert before != state  # the applied wound stays baked
