@@ -1535,6 +1535,9 @@ def reconcile(obj) -> None:
         at, mods = written.get("modifier_index", -1), obj.modifiers
         if 0 <= at < len(mods):
             mods.move(mods.find(w), at)
+        i, j = mods.find(w), mods.find(names(w, 0)["swell"])
+        if i >= 0 and j >= 0 and j != i + 1:  # the swelling right after the cut, as made
+            mods.move(j, i + 1 if j > i else i)
 
 
 def reconcile_all() -> None:

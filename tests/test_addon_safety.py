@@ -326,11 +326,15 @@ def assert_entries_agree_with_the_mesh(obj, wound):
     me = obj.data
     live = sorted(a.name[: -len("_seed")] for a in me.attributes if a.name.endswith("_seed"))
     assert sorted(w.name for w in obj.wounds) == live
-    assert sorted(m.name for m in obj.modifiers) == live
+    # each with its halo band's swelling modifier
+    assert sorted(m.name for m in obj.modifiers) == sorted(live + [f"{w}_swell" for w in live])
     for w in obj.wounds:
         assert w.error == "", w.error
         assert obj.modifiers[w.name].strength == pytest.approx(
             -wound.depth_scene_units(obj, wound.settings_of(w))
+        )
+        assert obj.modifiers[f"{w.name}_swell"].strength == pytest.approx(
+            wound.swell_scene_units(obj, wound.settings_of(w))
         )
         seed = np.flatnonzero(face_attr(me, f"{w.name}_seed"))
         assert seed.tolist() == [w.face]
