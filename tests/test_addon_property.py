@@ -166,7 +166,7 @@ def user_data(obj):
 
 def is_wound_group(obj, name):
     for w in wound_names(obj) + baked_names(obj):
-        if name == f"{w}_depth":
+        if name in (f"{w}_depth", f"{w}_swell"):
             return True
         if name.startswith(f"{w}_L") and name[len(w) + 2 :].isdigit():
             return name not in USER_TRAPS
