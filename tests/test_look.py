@@ -482,6 +482,7 @@ def flat_wound(wound_type, aspect, size=160, samples=16):
     cam.data.type = "ORTHO"
     cam.data.ortho_scale = 0.045 if aspect > 1.5 else 0.03
     cam.location = (*c[face, :2], 0.1)
+    cam.data.clip_start = 0.01  # not on the patch (0.1 below): a raised halo would be clipped
     scene.collection.objects.link(cam)
     scene.camera = cam
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
@@ -507,6 +508,19 @@ def emitted(tmp_path, name, socket):
     emit = nt.nodes.new("ShaderNodeEmission")
     nt.links.new(socket, emit.inputs["Color"])
     nt.links.new(emit.outputs[0], nt.nodes["output"].inputs["Surface"])
+    # Every other material black for the pass, so that the skin round the wound reads as 0
+    # whatever light falls on it (not by its colour under the sun, nor by the near clip plane).
+    unlit = []
+    for m in bpy.data.materials:
+        if m.name == "Wound" or m.node_tree is None:
+            continue
+        nodes = m.node_tree.nodes
+        out = next(n for n in nodes if n.type == "OUTPUT_MATERIAL" and n.is_active_output)
+        was = [link.from_socket for link in out.inputs["Surface"].links]
+        black = m.node_tree.nodes.new("ShaderNodeEmission")
+        black.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+        m.node_tree.links.new(black.outputs[0], out.inputs["Surface"])
+        unlit.append((m, out, black, was))
     scene = bpy.context.scene
     scene.view_settings.view_transform = "Raw"
     samples, width = scene.cycles.samples, scene.cycles.filter_width
@@ -518,6 +532,10 @@ def emitted(tmp_path, name, socket):
         scene.cycles.samples, scene.cycles.filter_width = samples, width
         nt.nodes.remove(emit)
         nt.links.new(nt.nodes["blend"].outputs[0], nt.nodes["output"].inputs["Surface"])
+        for m, out, black, was in unlit:
+            m.node_tree.nodes.remove(black)
+            for socket_was in was:
+                m.node_tree.links.new(socket_was, out.inputs["Surface"])
 
 
 def look_of(tmp_path, wound_type, age="fresh", aspect=2.0):
