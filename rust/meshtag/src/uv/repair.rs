@@ -104,9 +104,10 @@ fn unfold_uv(
         }
     }
     // Interior vertices go to the mean of their neighbours (Tutte's uniform weights); rim
-    // vertices to the mean of the places their faces' corners, set similar on the chord
-    // between their neighbours, give them: the mean of the neighbours would lay a rim vertex
-    // with two neighbours on their chord, flattening its face.
+    // vertices halfway between that and the mean of the places their faces' corners, set
+    // similar on the chord between their neighbours, give them (the mean of the neighbours
+    // alone would lay a rim vertex with two neighbours on their chord, flattening its face;
+    // the corners alone, chained along the rim, can run away).
     let relax = |uv: &mut [DVec2], free: &[u32], sweeps: usize| {
         for _ in 0..sweeps {
             for &v in free {
