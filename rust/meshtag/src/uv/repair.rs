@@ -85,33 +85,38 @@ fn unfold_uv(
     }
     // A rim vertex's faces as seen from it: (previous, next) polygon neighbours and where it
     // sits on the chord between them in space: `at + across * right_perp(chord)` in the plane
-    // makes its corner similar to the one in space and on the face's side of the chord.
-    let mut rim_corners: FxHashMap<u32, Vec<(u32, u32, f64, f64)>> = FxHashMap::default();
-    for p in faces {
-        let k = p.len();
-        for j in 0..k {
-            let (v, prev, next) = (p[j], p[(j + k - 1) % k], p[(j + 1) % k]);
-            if !boundary[v as usize] {
-                continue;
-            }
-            let (a, b) = (positions[prev as usize], positions[next as usize]);
-            let (chord, to_v) = (b - a, positions[v as usize] - a);
-            let square = chord.length_squared();
-            let across = chord.cross(to_v).length() / square;
-            if square > 0.0 && across.is_finite() && across > 0.0 {
-                rim_corners.entry(v).or_default().push((prev, next, chord.dot(to_v) / square, across));
+    // makes its corner similar to the one in space and on the face's side of the chord. Only
+    // the relaxation that moves the rim reads them.
+    type RimCorners = FxHashMap<u32, Vec<(u32, u32, f64, f64)>>;
+    let rim_corners = || {
+        let mut corners: RimCorners = FxHashMap::default();
+        for p in faces {
+            let k = p.len();
+            for j in 0..k {
+                let (v, prev, next) = (p[j], p[(j + k - 1) % k], p[(j + 1) % k]);
+                if !boundary[v as usize] {
+                    continue;
+                }
+                let (a, b) = (positions[prev as usize], positions[next as usize]);
+                let (chord, to_v) = (b - a, positions[v as usize] - a);
+                let square = chord.length_squared();
+                let across = chord.cross(to_v).length() / square;
+                if square > 0.0 && across.is_finite() && across > 0.0 {
+                    corners.entry(v).or_default().push((prev, next, chord.dot(to_v) / square, across));
+                }
             }
         }
-    }
+        corners
+    };
     // Interior vertices go to the mean of their neighbours (Tutte's uniform weights); rim
     // vertices halfway between that and the mean of the places their faces' corners, set
     // similar on the chord between their neighbours, give them (the mean of the neighbours
     // alone would lay a rim vertex with two neighbours on their chord, flattening its face;
     // the corners alone, chained along the rim, can run away).
-    let relax = |uv: &mut [DVec2], free: &[u32], sweeps: usize| {
+    let relax = |uv: &mut [DVec2], free: &[u32], sweeps: usize, rim_corners: Option<&RimCorners>| {
         for _ in 0..sweeps {
             for &v in free {
-                let corners = rim_corners.get(&v).filter(|_| boundary[v as usize]);
+                let corners = rim_corners.filter(|_| boundary[v as usize]).and_then(|c| c.get(&v));
                 let nb = &neighbours[v as usize];
                 let mean = nb.iter().map(|&w| uv[w as usize]).sum::<DVec2>() / nb.len() as f64;
                 uv[v as usize] = match corners {
@@ -140,7 +145,9 @@ fn unfold_uv(
     // wraps round a nose sit mostly at the rim, and pulling it in unfolds them.
     let original: Vec<DVec2> = uv.to_vec();
     // `Ok(moved)` once nothing folds, `Err(moved)` if the widest free set still folds a face.
-    let local = |uv: &mut [DVec2], rim_moves: bool| -> Result<usize, usize> {
+    // `rim_corners` given: the rim moves too.
+    let local = |uv: &mut [DVec2], rim_corners: Option<&RimCorners>| -> Result<usize, usize> {
+        let rim_moves = rim_corners.is_some();
         let movable = |v: u32| rim_moves || !boundary[v as usize];
         let mut in_free = vec![false; n];
         let mut free: Vec<u32> = Vec::new();
@@ -153,7 +160,7 @@ fn unfold_uv(
         }
         for _ in 0..LOCAL_ROUNDS {
             free.sort_unstable();
-            relax(uv, &free, LOCAL_SWEEPS);
+            relax(uv, &free, LOCAL_SWEEPS, rim_corners);
             if flipped_faces(uv) == 0 {
                 return Ok(free.len());
             }
@@ -170,10 +177,10 @@ fn unfold_uv(
         }
         Err(free.len())
     };
-    let mut moved = local(uv, false);
+    let mut moved = local(uv, None);
     if moved.is_err() {
         uv.copy_from_slice(&original);
-        moved = local(uv, true);
+        moved = local(uv, Some(&rim_corners()));
     }
     let moved = match moved {
         Err(moved) => moved,
