@@ -963,33 +963,30 @@ def _swell(obj, w: str, height: float):
     """Wound ``w``'s swelling modifier ``W_swell``, made if missing (right after the wound's
     own Displace): along the normal by ``height`` scene units times the ``W_swell`` group."""
     name = names(w, 0)["swell"]
-    mods = obj.modifiers
-    mod = mods.get(name)
-    if mod is None or mod.type != "DISPLACE":
-        mod = mods.new(name, "DISPLACE")
-        at = mods.find(w)
-        if 0 <= at < len(mods) - 2:
-            mods.move(len(mods) - 1, at + 1)
-    mod.direction = "NORMAL"
-    mod.vertex_group = name
-    mod.mid_level = 0.0
-    mod.strength = height
-    mod.texture = None
-    mod.show_in_editmode = False
-    return mod
+    return _normal_displace(obj, name, name, height, after=w)
 
 
 def _displace(obj, w: str, depth: float):
     """Wound ``w``'s Displace modifier, made if missing: along the normal by ``depth`` scene
     units times ``W_depth``."""
     n = names(w, 0)
-    mod = obj.modifiers.get(n["modifier"])
+    return _normal_displace(obj, n["modifier"], n["depth"], -depth)
+
+
+def _normal_displace(obj, name: str, group: str, strength: float, after: str | None = None):
+    """The Displace modifier ``name`` (made if missing, then moved right after the modifier
+    ``after`` if given): along the normal by ``strength`` scene units times ``group``."""
+    mods = obj.modifiers
+    mod = mods.get(name)
     if mod is None or mod.type != "DISPLACE":
-        mod = obj.modifiers.new(n["modifier"], "DISPLACE")
+        mod = mods.new(name, "DISPLACE")
+        at = mods.find(after) if after is not None else -1
+        if 0 <= at < len(mods) - 2:
+            mods.move(len(mods) - 1, at + 1)
     mod.direction = "NORMAL"
-    mod.vertex_group = n["depth"]
+    mod.vertex_group = group
     mod.mid_level = 0.0
-    mod.strength = -depth
+    mod.strength = strength
     mod.texture = None
     # Blender's default for Displace: off in Edit Mode, so editing stays light on big meshes
     mod.show_in_editmode = False
