@@ -82,14 +82,14 @@ fn several_components_level_one_is_ordered() {
 }
 
 /// Hard-scan tags whose wound UV came out far from conformal (area-weighted sigma1 / sigma2
-/// 64, 171 and 165) though nothing folded: the local repair of the conformal map's few folds
-/// relaxed rim vertices to the mean of their neighbours, which flattens a rim face of two
-/// neighbours and cascades into the re-embedding on a circle (the first) or leaves a map
-/// squeezed round the repair (the other two). The repair now holds the rim first; its rim
-/// rule keeps a rim corner similar to the one in space; the mean-value re-embedding gives an
-/// edge of coincident vertices a weight instead of a NaN. (Level 9 from the first face is
-/// still re-embedded whole, sigma1 / sigma2 about 58: its last fold sits at a rim notch the
-/// relaxation converges into.)
+/// 64, 171, 165, 58 and 1.50) though nothing folded: the local repair of the conformal map's
+/// few folds relaxed rim vertices to the mean of their neighbours, which flattens a rim face of
+/// two neighbours and cascades into the re-embedding on a circle (the first) or leaves a map
+/// squeezed round the repair (the next two); and a fold the relaxation left in a notch of the
+/// rim (the fourth) or on a zero-area rim face (the fifth) had the whole region re-embedded.
+/// The repair now holds the rim first; its rim rule keeps a rim corner similar to the one in
+/// space; what it leaves folded is re-embedded patch by patch; the mean-value re-embedding
+/// gives an edge of coincident vertices a weight instead of a NaN.
 #[test]
 fn repaired_wound_uvs_stay_near_conformal_on_hard_scans() {
     use meshtag::synth::{HardScanKind, HardScanOptions, hard_scan};
@@ -97,6 +97,8 @@ fn repaired_wound_uvs_stay_near_conformal_on_hard_scans() {
         (HardScanKind::Head, 1, 1667, 8),
         (HardScanKind::Head, 2, 10_889, 8),
         (HardScanKind::Face, 3, 8752, 12),
+        (HardScanKind::Head, 1, 1667, 9),
+        (HardScanKind::Head, 4, 25_031, 4),
     ] {
         let s = hard_scan(&HardScanOptions { seed, kind, target_faces: 30_000, ..Default::default() });
         let topo = meshtag::Topology::new(s.positions, s.offsets, s.corners).expect("valid scan");
@@ -104,6 +106,6 @@ fn repaired_wound_uvs_stay_near_conformal_on_hard_scans() {
         tag.check(&topo).unwrap();
         let sigma = tag.uv_distortion(&topo);
         println!("{kind:?} {seed} face {face} level {level}: sigma1/sigma2 {sigma:.3}, {:?}", tag.stats.uv);
-        assert!(sigma < 2.0 && !tag.stats.uv.circle, "{kind:?} {seed} face {face} level {level}: {sigma}");
+        assert!(sigma < 1.5 && !tag.stats.uv.global, "{kind:?} {seed} face {face} level {level}: {sigma}");
     }
 }

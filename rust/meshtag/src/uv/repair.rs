@@ -158,13 +158,37 @@ fn unfold_uv(
                 }
             }
         }
+        // Each round relaxes the free vertices round the faces that still fold (their part of
+        // the free set: a fold mended stays mended and its part stops growing), then widens
+        // that part by a ring.
+        let mut active = free.clone();
+        let mut in_active = vec![false; n];
         for _ in 0..LOCAL_ROUNDS {
-            free.sort_unstable();
-            relax(uv, &free, LOCAL_SWEEPS, rim_corners);
-            if flipped_faces(uv) == 0 {
+            active.sort_unstable();
+            relax(uv, &active, LOCAL_SWEEPS, rim_corners);
+            active.clear();
+            in_active.fill(false);
+            for p in faces.iter().filter(|p| folds(uv, p)) {
+                for &v in p {
+                    if in_free[v as usize] && !std::mem::replace(&mut in_active[v as usize], true) {
+                        active.push(v);
+                    }
+                }
+            }
+            if active.is_empty() && flipped_faces(uv) == 0 {
                 return Ok(free.len());
             }
-            let ring: Vec<u32> = free
+            let mut next = 0;
+            while next < active.len() {
+                let v = active[next];
+                next += 1;
+                for &w in &neighbours[v as usize] {
+                    if in_free[w as usize] && !std::mem::replace(&mut in_active[w as usize], true) {
+                        active.push(w);
+                    }
+                }
+            }
+            let ring: Vec<u32> = active
                 .iter()
                 .flat_map(|&v| neighbours[v as usize].iter().copied())
                 .filter(|&w| movable(w))
@@ -172,6 +196,7 @@ fn unfold_uv(
             for w in ring {
                 if !std::mem::replace(&mut in_free[w as usize], true) {
                     free.push(w);
+                    active.push(w);
                 }
             }
         }
@@ -183,7 +208,14 @@ fn unfold_uv(
         moved = local(uv, Some(&rim_corners()));
     }
     let moved = match moved {
-        Err(moved) => moved,
+        Err(moved) => {
+            // What the relaxation left folded is re-embedded patch by patch, before the whole.
+            if reembed_patches(faces, positions, uv, &neighbours, boundary, edges) {
+                report.moved = (0..n).filter(|&v| uv[v] != original[v]).count() as u32;
+                return report;
+            }
+            moved
+        }
         Ok(moved) => {
             report.moved = moved as u32;
             // Where the relaxation moved a real share of the region, the mean-value embedding
@@ -229,6 +261,102 @@ fn unfold_uv(
 /// Local repair rounds (each widens the free set by one ring) and Gauss-Seidel sweeps per round.
 const LOCAL_ROUNDS: usize = 6;
 const LOCAL_SWEEPS: usize = 40;
+
+/// Rings round a fold that [`reembed_patches`] grows to first, and the share of the region a
+/// patch may reach before the whole region is re-embedded instead.
+const PATCH_RINGS: usize = 3;
+const PATCH_SHARE: usize = 4;
+
+/// Re-embeds the neighbourhood of every face of `uv` that still folds: the vertices within a
+/// few rings of the folded faces (a patch) by Tutte's uniform weights, the patch's border held
+/// where it is. The region's rim inside a patch goes onto an arc bulging slightly outwards
+/// between the nearest held rim vertices on either side (the relaxation may have left a notch
+/// there the fold sits in). Where that still folds, the patches grow (twice the rings) up to
+/// a `1 / PATCH_SHARE` of the region. Returns whether `uv` folds nothing; if not, `uv` is as
+/// it was given.
+fn reembed_patches(
+    faces: &[Vec<u32>],
+    positions: &[DVec3],
+    uv: &mut [DVec2],
+    neighbours: &[Vec<u32>],
+    rim: &[bool],
+    edges: &FxHashMap<(u32, u32), u32>,
+) -> bool {
+    let n = uv.len();
+    let Some(loop_) = boundary_loop(faces, edges, n) else { return false };
+    let given = uv.to_vec();
+    let uniform: Vec<Vec<(u32, f64)>> =
+        neighbours.iter().map(|list| list.iter().map(|&w| (w, 1.0)).collect()).collect();
+    let mut rings = PATCH_RINGS;
+    loop {
+        let mut in_patch = vec![false; n];
+        let mut patch: Vec<u32> = Vec::new();
+        for p in faces.iter().filter(|p| folds(&given, p)) {
+            for &v in p {
+                if !std::mem::replace(&mut in_patch[v as usize], true) {
+                    patch.push(v);
+                }
+            }
+        }
+        let mut from = 0;
+        for _ in 0..rings {
+            let to = patch.len();
+            for k in from..to {
+                for &w in &neighbours[patch[k] as usize] {
+                    if !std::mem::replace(&mut in_patch[w as usize], true) {
+                        patch.push(w);
+                    }
+                }
+            }
+            from = to;
+        }
+        if patch.len() * PATCH_SHARE > n {
+            uv.copy_from_slice(&given);
+            return false;
+        }
+        uv.copy_from_slice(&given);
+        // Runs of the rim inside a patch, between held rim vertices a and b: an arc from a to
+        // b, by arc length in space (as `loop_parameters`), its sagitta a tenth of the chord, outwards (the region is
+        // on the loop's left).
+        let k = loop_.len();
+        let Some(start) = (0..k).find(|&i| !in_patch[loop_[i] as usize]) else {
+            return false; // the whole rim in a patch: that is the whole region's re-embedding
+        };
+        let mut i = start;
+        while i < start + k {
+            if in_patch[loop_[(i + 1) % k] as usize] {
+                let a = i;
+                let mut b = i + 1;
+                while in_patch[loop_[b % k] as usize] {
+                    b += 1;
+                }
+                let at = |j: usize| positions[loop_[j % k] as usize];
+                let lengths: Vec<f64> = (a..b).map(|j| at(j).distance(at(j + 1))).collect();
+                let total: f64 = lengths.iter().sum();
+                let (ua, ub) = (uv[loop_[a % k] as usize], uv[loop_[b % k] as usize]);
+                let chord = ub - ua;
+                let outward = DVec2::new(chord.y, -chord.x) * 0.1;
+                let mut walked = 0.0;
+                for j in a + 1..b {
+                    walked += lengths[j - a - 1];
+                    // mostly arc length, partly uniform: coincident vertices stay apart
+                    let uniform = (j - a) as f64 / (b - a) as f64;
+                    let t = if total > 0.0 { 0.9 * walked / total + 0.1 * uniform } else { uniform };
+                    uv[loop_[j % k] as usize] = ua + t * chord + 4.0 * t * (1.0 - t) * outward;
+                }
+                i = b;
+            } else {
+                i += 1;
+            }
+        }
+        let held: Vec<bool> = (0..n).map(|v| !in_patch[v] || rim[v]).collect();
+        let ok = harmonic_interior(uv, &held, |v| &uniform[v], true);
+        if ok && faces.iter().all(|p| !folds(uv, p)) {
+            return true;
+        }
+        rings *= 2;
+    }
+}
 
 /// Parameters in [0, 1) along a boundary loop: mostly 3-D arc length, partly uniform, so they
 /// increase strictly even across coincident vertices.
