@@ -604,7 +604,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 9
+VERSION = 10
 
 
 def _template():
@@ -753,9 +753,11 @@ def _template():
     ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.4, 0.55)))
     col = b.mix(b.math("MULTIPLY", ring, 0.5), col, (0.86, 0.80, 0.72, 1.0))
     # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
-    # coordinates warped by a coarse noise, each plate its own shade from the cell's random
-    # colour), dark brown leather going grey-black, split by thin, broken cracks; clearly
-    # charred black patches and waxy white areas where the dermis coagulated without charring
+    # coordinates warped by a coarse noise), dark brown leather going grey-black, each plate's
+    # shade blended softly into its neighbours' (a smooth Voronoi: no flat plates with hard
+    # edges), split by thin dark fissures; charred patches and a few dull waxy areas where the
+    # dermis coagulated without charring, both soft-edged, by coarse noise, so that the eschar
+    # fills its footprint evenly (no ring, no lighter centre)
     char_noise = b.noise(tex_uv, 7.0, 4.0, "char noise")
     warp = b.node("ShaderNodeTexNoise", "eschar warp")
     b.link(tex_uv, warp.inputs["Vector"])
@@ -765,35 +767,34 @@ def _template():
     b.link(warp.outputs["Color"], warped.inputs[0])
     warped.inputs[1].default_value = (0.35, 0.35, 0.35)
     b.link(tex_uv, warped.inputs[2])
-    plate_node = b.node("ShaderNodeTexVoronoi", "eschar plates", feature="F1")
+    plate_node = b.node("ShaderNodeTexVoronoi", "eschar plates", feature="SMOOTH_F1")
     b.link(warped.outputs["Vector"], plate_node.inputs["Vector"])
     plate_node.inputs["Scale"].default_value = 9.0
+    plate_node.inputs["Smoothness"].default_value = 1.0
     plate_shade = b.node("ShaderNodeSeparateColor")
     b.link(plate_node.outputs["Color"], plate_shade.inputs[0])
     crack_node = b.node("ShaderNodeTexVoronoi", "eschar cracks", feature="DISTANCE_TO_EDGE")
     b.link(warped.outputs["Vector"], crack_node.inputs["Vector"])
     crack_node.inputs["Scale"].default_value = 9.0
     plates = crack_node.outputs["Distance"]
-    # each plate's own random values (its cell's colour), broken by the coarse noise: the
-    # leather's tone (blue), charred black plates and patches (red), waxy white ones (green);
-    # uniform per plate, so their shares hold whatever the noise does over one wound
+    # the leather's tone: the plates' blended shades, broken by the coarse and the fine noise
     jitter = b.math("SUBTRACT", char_noise, 0.5)
-    tone = b.math("ADD", plate_shade.outputs[2], b.math("MULTIPLY", jitter, 2.0))
-    tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 1.2))
-    leather = b.mix(b.ramp(tone, 0.0, 1.0), (0.16, 0.08, 0.035, 1.0), (0.05, 0.038, 0.03, 1.0))
+    tone = b.math("ADD", plate_shade.outputs[2], b.math("MULTIPLY", jitter, 1.6))
+    tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 0.6))
+    leather = b.mix(b.ramp(tone, 0.15, 0.85), (0.11, 0.058, 0.028, 1.0), (0.026, 0.023, 0.021, 1.0))
     col = b.mix(P["p_eschar"], col, leather)
-    waxy_noise = b.noise(tex_uv, 5.0, 3.0, "waxy noise")
-    waxy_field = b.math(
-        "ADD", plate_shade.outputs[1], b.math("MULTIPLY", b.math("SUBTRACT", waxy_noise, 0.5), 1.5)
-    )
-    waxy_f = b.weight(waxy_field, 0.16, 0.1, P["p_waxy"])
-    col = b.mix(waxy_f, col, (0.62, 0.56, 0.44, 1.0))
-    # the cracks: thin, varying, broken where the coarse noise is low
-    crack = b.weight(plates, 0.05, 0.0, P["p_eschar"])
-    crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), clamp=True)
-    col = b.mix(crack, col, (0.10, 0.025, 0.015, 1.0))
-    char_field = b.math("ADD", plate_shade.outputs[0], b.math("MULTIPLY", jitter, 1.5))
-    char_f = b.weight(char_field, 0.72, 0.78, P["p_char"])
+    # waxy areas: few, soft-edged, dull yellow-tan (coagulated dermis), not white specks
+    waxy_noise = b.noise(tex_uv, 5.0, 2.0, "waxy noise")
+    waxy_field = b.math("ADD", waxy_noise, b.math("MULTIPLY", jitter, 0.3))
+    waxy_f = b.weight(waxy_field, 0.55, 0.67, b.math("MULTIPLY", P["p_waxy"], 0.85))
+    col = b.mix(waxy_f, col, (0.40, 0.33, 0.22, 1.0))
+    # the fissures: thin, dark, broken where the coarse noise is low
+    crack = b.weight(plates, 0.045, 0.0, P["p_eschar"])
+    crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), True, "fissures")
+    col = b.mix(crack, col, (0.018, 0.010, 0.008, 1.0))
+    # charred patches: soft-edged, from the coarse noise and the plates' shades
+    char_field = b.math("ADD", plate_shade.outputs[0], b.math("MULTIPLY", jitter, 2.0))
+    char_f = b.weight(char_field, 0.55, 0.85, P["p_char"])
     col = b.mix(char_f, col, P["p_char_col"])
 
     # age: granulation (beefy red, granular), scar (pale pink, from the skin colour, with fine

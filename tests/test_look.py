@@ -633,8 +633,10 @@ def display(linear):
 
 def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(wound, tmp_path):
     """Dry leathery eschar as a medical artist draws it: dark brown to grey-black leather in
-    irregular plates, clearly charred black patches, waxy white areas, matte; no blood; an
-    irregular margin and a wide erythema round it. L*a*b* of the display values."""
+    irregular plates blended softly into each other, split by thin dark fissures, charred black
+    patches, a few soft dull waxy areas (no white flecks), filling the footprint (no ring),
+    matte; no blood; an irregular margin and a wide erythema round it.
+    L*a*b* of the display values."""
     before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
     c = lab(display(after))
     lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
@@ -643,8 +645,15 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     assert 0.05 < black.sum() / core.sum() < 0.4, f"charred: {black.sum() / core.sum():.0%}"
     char_patches = components(black)
     assert (char_patches >= 20).sum() >= 2, f"charred patches: {sorted(char_patches)[-4:]}"
-    waxy = core & (lum > 60.0) & (chroma < 30.0)
-    assert waxy.sum() / core.sum() > 0.04, f"waxy white areas: {waxy.sum() / core.sum():.1%}"
+    # a few dull, soft-edged waxy areas (yellow-tan to grey-white), not bright white specks
+    # (flecks like broken glass or white paint)
+    waxy = core & (lum > 40.0) & (chroma < 30.0)
+    share = waxy.sum() / core.sum()
+    assert 0.01 < share < 0.2, f"waxy areas: {share:.1%}"
+    bright = (core & (lum > 70.0)).sum() / core.sum()
+    assert bright < 0.003, f"white flecks in the eschar: {bright:.1%} of it above L* 70"
+    patches = components(waxy)
+    assert patches[patches >= 20].sum() > 0.6 * waxy.sum(), f"waxy specks: {sorted(patches)[-5:]}"
     blood = ((c[..., 1] > 35.0) & (lum < 50.0))[core].mean()
     assert blood < 0.01, f"a full burn does not bleed: {blood:.1%} blood-red"
     # dark leather, brown to grey-black, not a tan: the eschar between its char and waxy
@@ -652,14 +661,28 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     leather = core & ~black & ~waxy
     assert np.median(lum[leather]) < 45.0, f"a light eschar: L* {np.median(lum[leather]):.1f}"
     assert np.median(chroma[leather]) < 20.0, f"a tan eschar: C* {np.median(chroma[leather]):.1f}"
+    # the fissures between the plates: dark thin cracks, not bright gaps
+    nt = bpy.data.materials["Wound"].node_tree
+    fissure = emitted(tmp_path, "fissure", nt.nodes["fissures"].outputs[0])[..., 0] > 0.5
+    fissure &= core & ~black
+    assert 0.01 < fissure.sum() / core.sum() < 0.2, f"fissures: {fissure.sum() / core.sum():.1%}"
+    plate = leather & ~dilate(fissure, 1)
+    dark = np.median(lum[plate]) - np.median(lum[fissure])
+    assert dark > 4.0, f"the fissures are {dark:.1f} L* darker than the plates"
+    # the eschar fills its footprint: no ring round a lighter centre
+    centre = erode(inside, 8)
+    margin = core & ~erode(inside, 6)
+    lighter = np.median(lum[centre]) - np.median(lum[margin])
+    assert abs(lighter) < 8.0, f"a ring: the centre is {lighter:.1f} L* lighter than the margin"
     # irregular plates, not an even cobblestone: at the scale of a few plates (a 9-pixel box
-    # blur) the eschar still varies, in broad patches of char, leather and waxy white
+    # blur) the eschar still varies, in broad soft patches of char, leather and waxy tan (an
+    # even eschar spreads ~2 L*)
     k = 9
     h, w = lum.shape
     blur = sum(lum[a : h - k + 1 + a, b : w - k + 1 + b] for a in range(k) for b in range(k))
     blur /= k * k
     inner = erode(core, k // 2)[k // 2 : h - k // 2, k // 2 : w - k // 2]
-    assert blur[inner].std() > 8.0, f"an even eschar: blurred L* spread {blur[inner].std():.1f}"
+    assert blur[inner].std() > 5.0, f"an even eschar: blurred L* spread {blur[inner].std():.1f}"
     # an irregular margin: the outline's length against a circle's of the same area
     edge = (inside & ~erode(inside, 1)).sum()
     q = edge**2 / (4 * np.pi * inside.sum())
