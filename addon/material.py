@@ -175,6 +175,7 @@ SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
 BLISTER = (0.90, 0.64, 0.42)  # the base through a film of serum
+SHEET = (0.74, 0.68, 0.62, 1.0)  # peeling dead epidermis: greyish-white, translucent
 CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
 SCAR = (0.85, 0.55, 0.52)  # pale pink, mixed with the skin
@@ -604,7 +605,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 10
+VERSION = 11
 
 
 def _template():
@@ -682,17 +683,19 @@ def _template():
     f_deep = b.ramp(depth, 0.2, 1.0, name="deeper")
     dermis = b.mix(f_deep, P["p_dermis"], P["p_deep"])
     dermis = b.mix(b.math("MULTIPLY", bed_noise, 0.35), dermis, P["p_deep"])
-    # peeling epidermis: a wider, whiter margin (burns)
+    # peeling epidermis (burns): soft sheets of a greyish-white, translucent dead epidermis
+    # along the margin, shaped by a coarse noise (a fine one scattered it as confetti)
     peel_noise = b.noise(tex_uv, 9.0, 4.0, "peel noise")
-    peel = b.math("MULTIPLY", b.ramp(depth, 0.0, 0.5, 1.0, 0.0), P["p_peel"])
-    peel = b.math("MULTIPLY", peel, b.ramp(peel_noise, 0.35, 0.6), clamp=True)
+    sheet_noise = b.noise(tex_uv, 6.0, 1.0, "sheet noise")
+    peel = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.8, 1.0, 0.0), P["p_peel"])
+    peel = b.math("MULTIPLY", peel, b.ramp(sheet_noise, 0.42, 0.6), clamp=True, name="peel")
     # the shallow margin: the pale cut epidermis of a cut, or (``p_rim`` 0) the pink of the
     # scraped or scalded papillary dermis, not a white ring
     # (the pale cut epidermis is the rim's, below: a slit's tips, shallow across their whole
     # width, showed it as a pale band that broke the tip off as a dash)
     shallow = b.mix(b.math("ADD", 0.5, P["p_rim"], clamp=True), skin_col, P["p_dermis"])
     col = b.mix(f_derm, shallow, dermis)
-    col = b.mix(peel, col, (0.9, 0.86, 0.78, 1.0))
+    col = b.mix(b.math("MULTIPLY", peel, 0.6), col, SHEET)
     # the cut epidermis: a pale margin just inside the outline, broken (``p_rim``: cuts only)
     rim_f = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.6, 1.0, 0.0), P["p_rim"])
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(peel_noise, 0.3, 0.55), clamp=True)
@@ -736,9 +739,19 @@ def _template():
 
     # burns: blisters (glossy domes of clear fluid over the moist base) with peeling
     # epidermis round their edges; eschar and char
-    blis = b.voronoi(tex_uv, 4.5, "F1", "blisters")
+    # (each cell's random colour sets its blister's size and whether it has one: a few of
+    # varied size, not an even cobblestone)
+    blis_node = b.node("ShaderNodeTexVoronoi", "blister cells", feature="F1")
+    b.link(tex_uv, blis_node.inputs["Vector"])
+    blis_node.inputs["Scale"].default_value = 6.0
+    blis = blis_node.outputs["Distance"]
+    blis_cell = b.node("ShaderNodeSeparateColor")
+    b.link(blis_node.outputs["Color"], blis_cell.inputs[0])
     blis_noise = b.noise(tex_uv, 3.0, 2.0, "blister noise")
-    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.32, 0.44), P["p_blister"])
+    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.22, 0.34), P["p_blister"])
+    blis_on = b.math("MULTIPLY", blis_on, b.ramp(blis_cell.outputs[1], 0.2, 0.3))
+    size = b.math("ADD", 0.4, b.math("MULTIPLY", blis_cell.outputs[0], 0.3))
+    blis = b.math("DIVIDE", blis, b.math("DIVIDE", size, 0.46))  # 0.46 on its foot
     blis_f = b.math("MULTIPLY", b.ramp(blis, 0.46, 0.34), blis_on, name="blister")
     # a blister is a dome of clear fluid under a thin roof: the moist base shows through it,
     # a little yellower (the serum); raised as a smooth dome from the cell's centre (the bump
@@ -748,10 +761,10 @@ def _template():
     dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
     dome = b.math("MULTIPLY", dome, blis_on)
     col = b.mix(b.math("MULTIPLY", blis_f, 0.6), col, P["p_blister_col"])
-    # the roof's torn edge: a thin, broken white-grey fringe of peeling epidermis round some
-    ring = b.math("MULTIPLY", b.ramp(blis, 0.42, 0.48), b.ramp(blis, 0.56, 0.5))
-    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.4, 0.55)))
-    col = b.mix(b.math("MULTIPLY", ring, 0.5), col, (0.86, 0.80, 0.72, 1.0))
+    # the roof's torn edge: a soft greyish-white fringe of peeling sheets round some
+    ring = b.math("MULTIPLY", b.ramp(blis, 0.38, 0.46), b.ramp(blis, 0.62, 0.52))
+    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(sheet_noise, 0.35, 0.55)))
+    col = b.mix(b.math("MULTIPLY", ring, 0.6), col, SHEET)
     # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
     # coordinates warped by a coarse noise), dark brown leather going grey-black, each plate's
     # shade blended softly into its neighbours' (a smooth Voronoi: no flat plates with hard
@@ -827,9 +840,8 @@ def _template():
     crust_col = b.mix(b.math("MULTIPLY", char_noise, 0.6), P["p_crust_col"], (0.18, 0.07, 0.03, 1))
     col = b.mix(crust_f, col, crust_col)
     # flakes of dead epidermis peeling off a healing partial burn (``p_flake``)
-    flake = b.weight(peel_noise, 0.56, 0.6, P["p_flake"])
-    flake = b.math("MULTIPLY", flake, b.ramp(bed_noise, 0.4, 0.5), clamp=True)
-    col = b.mix(flake, col, (0.84, 0.78, 0.68, 1.0))
+    flake = b.weight(sheet_noise, 0.6, 0.7, P["p_flake"])
+    col = b.mix(b.math("MULTIPLY", flake, 0.8), col, (0.70, 0.63, 0.54, 1.0))
 
     # patchy epidermis loss: islands of intact skin inside the outline (they show the skin,
     # reddened by the halo); more towards the margin

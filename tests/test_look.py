@@ -709,7 +709,8 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     blister = emitted(tmp_path, "blister", nt.nodes["blister"].outputs[0])[..., 0] > 0.5
     blister &= core
     sizes = components(blister)
-    assert (sizes >= 15).sum() >= 2, f"blister domes: {sorted(sizes)[-5:]}"
+    # several, not one or two: a level-6 burn blisters in many places
+    assert (sizes >= 15).sum() >= 3, f"blister domes: {sorted(sizes)[-5:]}"
     share = blister.sum() / core.sum()
     assert 0.08 < share < 0.6, f"blisters cover {share:.0%}"
     # fluid under a glossy roof: paler and yellower than the base, smooth
@@ -725,6 +726,10 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert pale.mean() > 0.0 and 0.01 < pale.sum() / core.sum() < 0.3
     edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 5)
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
+    # in soft sheets, not scattered white specks like confetti
+    sheets = components(pale)
+    specks = sheets[sheets <= 6].sum() / pale.sum()
+    assert specks < 0.25, f"confetti: {specks:.0%} of the pale epidermis in specks of <= 6 px"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
     # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
