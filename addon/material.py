@@ -254,6 +254,7 @@ def look(
         "p_len": length,
         "p_wid": width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
+        "p_follow": (1.0 - a["scar"]) if wound_type == "laceration" else 0.0,
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
         "p_rim": t["rim"] * (1.0 - a["scar"]),
         "p_waxy": t["waxy"] * (1.0 - a["scar"]),
@@ -605,7 +606,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 11
+VERSION = 14
 
 
 def _template():
@@ -675,7 +676,12 @@ def _template():
     # the margin's blend: sharp for an open wound, soft for a scar (``p_soft``)
     m_lo = b.math("SUBTRACT", 0.5, P["p_soft"])
     m_hi = b.math("ADD", 0.5, P["p_soft"])
-    m = b.math("MULTIPLY", b.ramp(m_in, m_lo, m_hi), inside_mesh, name="wound cover")
+    # ... and a cut's colour reaches wherever its geometry is cut: the mesh's outline (its seed
+    # face's vertices cut to full depth even where a slit narrower than the faces passes them
+    # by), or the cut's wall showed as a dark tick of shaded skin by the slit (``p_follow``)
+    m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi),
+               b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]))  # fmt: skip
+    m = b.math("MULTIPLY", m, inside_mesh, name="wound cover")
 
     # layers by depth: epidermis edge -> dermis (pink to red with depth) -> fat lobules
     epi = b.mix(0.45, skin_col, (0.86, 0.72, 0.64, 1.0))  # macerated epidermis: pale skin
@@ -760,7 +766,7 @@ def _template():
     dome = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", r, r)), 0.0)
     dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
     dome = b.math("MULTIPLY", dome, blis_on)
-    col = b.mix(b.math("MULTIPLY", blis_f, 0.6), col, P["p_blister_col"])
+    col = b.mix(b.math("MULTIPLY", blis_f, 0.7), col, P["p_blister_col"])
     # the roof's torn edge: a soft greyish-white fringe of peeling sheets round some
     ring = b.math("MULTIPLY", b.ramp(blis, 0.38, 0.46), b.ramp(blis, 0.62, 0.52))
     ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(sheet_noise, 0.35, 0.55)))
@@ -873,13 +879,17 @@ def _template():
     # shiny), coat on wet blood and blisters, subsurface in the dermis and through blister
     # fluid, bump from the bed, striae, blisters and granules
     wet_pool = b.math("MULTIPLY", pool, b.math("SUBTRACT", 1.0, P["p_dry"]), clamp=True)
-    rough = b.fmix(P["p_wet"], P["p_rough"], b.math("MULTIPLY", P["p_rough"], 0.45))
-    rough = b.fmix(wet_pool, rough, 0.06)
+    # wet, but not mirror-like: at 0.06 the cut's walls and tips caught the key light as
+    # white flecks; the shallow margin and a slit's tips (their skin-pink) less wet than its bed
+    wet_bed = b.math("MULTIPLY", P["p_wet"], f_derm)
+    wet_rough = b.math("MAXIMUM", b.math("MULTIPLY", P["p_rough"], 0.45), 0.25)
+    rough = b.fmix(wet_bed, P["p_rough"], wet_rough)
+    rough = b.fmix(wet_pool, rough, 0.25)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
     rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
     rough = b.fmix(m_open, 0.5, rough)
-    wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", P["p_wet"], 0.4))
+    wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", wet_bed, 0.4))
     coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
     # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
@@ -914,7 +924,7 @@ def _template():
         b.fmix(b.math("MULTIPLY", char_f, m_open), spec, 0.08), bsdf.inputs["Specular IOR Level"]
     )
     b.link(coat, bsdf.inputs["Coat Weight"])
-    bsdf.inputs["Coat Roughness"].default_value = 0.05
+    bsdf.inputs["Coat Roughness"].default_value = 0.25
     b.link(sss, bsdf.inputs["Subsurface Weight"])
     bsdf.inputs["Subsurface Radius"].default_value = (1.0, 0.25, 0.12)
     bsdf.inputs["Subsurface Scale"].default_value = 0.001

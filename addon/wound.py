@@ -446,13 +446,16 @@ def swell_weights(vlev, L: int, mask, halo) -> np.ndarray:
 
 def look_weights(vlev, L: int, rim, vuv, s: Settings):
     """``(depth, mask, halo)`` per wound vertex: the type's seeded, noise-broken outline and
-    bed (``shape.outline``, seeded by the seed face), full depth on the seed's vertices, 0 on
-    the outermost level and the rim; the depth in steps of 1/WEIGHT_STEPS."""
+    bed (``shape.outline``, seeded by the seed face), full depth on the seed's vertices inside
+    the outline, 0 on the outermost level and the rim; the depth in steps of 1/WEIGHT_STEPS."""
     if L <= 0:
         zero = np.zeros(len(vlev), dtype=np.float32)
         return zero, zero.copy(), zero.copy()
     mask, depth, halo = shape.outline(vuv, s.wound_type, int(s.face), rim)
-    seed = vlev == 0
+    # the seed face's vertices inside the outline are cut to full depth; one a slit narrower
+    # than the faces passes by keeps the outline's depth (cut down, it folded the skin beside
+    # the slit into a dark tick)
+    seed = (vlev == 0) & (mask > 0.0)
     depth[seed] = mask[seed] = halo[seed] = 1.0
     outer = vlev >= L
     rim = np.zeros(len(vlev), bool) if rim is None else np.asarray(rim, dtype=bool)

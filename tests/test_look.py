@@ -901,3 +901,54 @@ def test_a_scar_is_matte_smooth_and_not_speckled_at_few_samples(wound, tmp_path,
     speckle = float(np.std((few - many)[core]))
     # (with its coat, wound-bed subsurface and full bump: 4.1 L* for a deep wound, 3.5 a cut)
     assert speckle < 2.0, f"a speckled scar at 8 samples: {speckle:.2f} L* from the converged one"
+
+
+def test_the_demo_cut_does_not_cut_skin_beside_its_slit(wound):
+    """The demo's cut (aspect 3, 60°, 2.5 mm levels on the head's cheek): the slit is narrower
+    than the seed face, and a seed vertex beside it, cut to full depth, folded the skin into a
+    dark tick on the slit's edge. No vertex outside the outline (``shape.outline``'s mask 0 at
+    its chart coordinates) is cut deeper than a tenth of the depth."""
+    import math
+
+    shape = sys.modules[f"{wound.__name__.rsplit('.', 1)[0]}.shape"]
+    obj, _ = head_wound("laceration", aspect=3.0, angle=math.radians(60), level_size=2.5)
+    me = obj.data
+    entry = obj.wounds[0]
+    vg = obj.vertex_groups[f"{entry.name}_depth"]
+    depth, member = np.zeros(len(me.vertices)), np.zeros(len(me.vertices), bool)
+    for v in me.vertices:
+        for g in v.groups:
+            if g.group == vg.index:
+                depth[v.index], member[v.index] = g.weight, True
+    uv = np.zeros((len(me.loops), 2))
+    me.uv_layers[f"{entry.name}_UV"].data.foreach_get("uv", uv.ravel())
+    corner_vertex = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", corner_vertex)
+    cut = np.nonzero(member)[0]
+    vuv = np.zeros((len(me.vertices), 2))
+    vuv[corner_vertex] = uv
+    mask, _, _ = shape.outline(vuv[cut], "laceration", entry.face)
+    outside = mask == 0.0
+    assert outside.any() and (~outside).any()
+    deepest = depth[cut][outside].max()
+    assert deepest <= 0.1, f"skin beside the slit cut to {deepest:.2f} of the depth"
+
+
+@pytest.mark.parametrize("wound_type", ["laceration", "deep"])
+def test_a_wet_cut_has_no_mirror_like_spots(wound, tmp_path, wound_type):
+    """Wet blood and a moist bed are glossy, not mirrors: at roughness 0.06 the walls and tips
+    of a cut caught the key light as white flecks (like white paint). Its roughness stays at
+    or above 0.25 (blisters' roofs, the one glossier layer, are a burn's), and its shallow
+    margin is less wet than its bed."""
+    _, _, inside, _ = look_of(
+        tmp_path, wound_type, aspect=2.0 if wound_type == "laceration" else 1.0
+    )
+    nt = bpy.data.materials["Wound"].node_tree
+    inputs = nt.nodes["bsdf"].inputs
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert rough[inside].min() > 0.24, f"mirror-like spots: roughness {rough[inside].min():.2f}"
+    assert inputs["Coat Roughness"].default_value >= 0.2
+    coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
+    margin = inside & ~erode(inside, 2)
+    bed = erode(inside, 4)
+    assert np.median(coat[margin]) < np.median(coat[bed]), "the margin is as wet as the bed"
