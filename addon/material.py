@@ -137,6 +137,24 @@ TYPES = {
     },
 }
 
+# Per type, its scar (the scarred age): ``pale`` how far it goes towards the pale pink SCAR;
+# ``pig`` patches of hyper- and hypopigmented skin; ``red`` pink-red ridges (a hypertrophic
+# burn scar's cords); ``dip`` an atrophic scar's depression and ``ridge`` a hypertrophic one's
+# raised cords (bump); ``thin`` how much narrower than the wound it is (a cut heals to a line);
+# ``faint`` how much of the skin shows through it.
+SCARS = {
+    "abrasion": {"pale": 0.15, "pig": 0.8, "red": 0.0, "dip": 0.0, "ridge": 0.0, "thin": 0.0,
+                 "faint": 0.45},
+    "laceration": {"pale": 0.75, "pig": 0.0, "red": 0.15, "dip": 0.3, "ridge": 0.0, "thin": 0.55,
+                   "faint": 0.0},
+    "deep": {"pale": 0.85, "pig": 0.15, "red": 0.0, "dip": 1.0, "ridge": 0.0, "thin": 0.0,
+             "faint": 0.0},
+    "burn_partial": {"pale": 0.35, "pig": 0.7, "red": 0.6, "dip": 0.0, "ridge": 0.6, "thin": 0.0,
+                     "faint": 0.0},
+    "burn_full": {"pale": 0.4, "pig": 0.9, "red": 0.9, "dip": 0.0, "ridge": 1.0, "thin": 0.0,
+                  "faint": 0.0},
+}  # fmt: skip
+
 # Per age: multipliers and amounts.
 AGE_LOOK = {
     "fresh": {"blood": 1.0, "dry": 0.0, "crust": 0.0, "gran": 0.0, "scar": 0.0, "wet": 1.0},
@@ -217,6 +235,7 @@ def look(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
     )
     length, width = shape.OUTLINES.get(wound_type, shape.OUTLINES["laceration"])[:2]
+    scar_width = width * (1.0 - SCARS.get(wound_type, SCARS["laceration"])["thin"] * a["scar"])
     rgba = lambda c: (*c[:3], 1.0)  # noqa: E731
     return {
         "p_dermis": rgba(t["dermis"]),
@@ -252,7 +271,7 @@ def look(
         "p_sss": t["sss"],
         "p_bump": t["bump"] * (1.0 - a["scar"]),
         "p_len": length,
-        "p_wid": width,
+        "p_wid": scar_width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
         "p_follow": (1.0 - a["scar"]) if wound_type == "laceration" else 0.0,
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
@@ -262,6 +281,12 @@ def look(
         # a scar's margin blends softly into the skin; its fine lines run along the angle
         "p_soft": 0.06 + 0.16 * a["scar"],
         "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.0),
+        # the type's scar (``SCARS``): set by the type alone, shown by ``p_scar``
+        **{
+            f"p_scar_{k}": v
+            for k, v in SCARS.get(wound_type, SCARS["laceration"]).items()
+            if k != "thin"
+        },  # fmt: skip
         "p_strip": t["scratch"] * a["crust"],
         "p_amp": 2.0 * shape.OUTLINES[wound_type][2],
         "p_halo_len": length + grow,
@@ -606,7 +631,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 14
+VERSION = 15
 
 
 def _template():
@@ -821,10 +846,22 @@ def _template():
     gran = b.voronoi(tex_uv, 120.0, "F1", "granules")
     gran_col = b.mix(b.ramp(gran, 0.0, 0.5), P["p_gran_col"], (0.25, 0.01, 0.02, 1.0))
     col = b.mix(P["p_gran"], col, gran_col)
-    scar_col = b.mix(0.4, skin_col, P["p_scar_col"])
+    # per type (``SCARS``): a cut's thin pale line, an abrasion's faint patchy pigment, a deep
+    # wound's pale depressed scar, a burn's mottled hypertrophic one
+    scar_col = b.mix(b.math("MULTIPLY", P["p_scar_pale"], 0.5), skin_col, P["p_scar_col"])
     # mottled by a soft noise, not by the striae's bands (a regular hatching on every scar)
     scar_col = b.mix(b.math("MULTIPLY", peel_noise, 0.35), scar_col, skin_col)
+    pig_noise = b.noise(tex_uv, 4.0, 3.0, "scar pigment")
+    hyper = b.weight(pig_noise, 0.53, 0.64, P["p_scar_pig"])
+    hypo = b.weight(pig_noise, 0.47, 0.36, P["p_scar_pig"])
+    scar_col = b.mix(hyper, scar_col, (0.55, 0.42, 0.36, 1.0), "MULTIPLY")  # browner, darker
+    scar_col = b.mix(b.math("MULTIPLY", hypo, 0.7), scar_col, (0.93, 0.86, 0.82, 1.0))  # paler
+    # a burn scar's hypertrophic cords: pink-red ridges along a noise's mid-line
+    cord = b.ramp(b.math("ABSOLUTE", b.math("SUBTRACT", sheet_noise, 0.5)), 0.09, 0.0)
+    cord = b.math("MULTIPLY", cord, b.ramp(pig_noise, 0.3, 0.5))
+    scar_col = b.mix(b.math("MULTIPLY", cord, P["p_scar_red"]), scar_col, (0.70, 0.22, 0.20, 1))
     scar_col = b.mix(b.math("MULTIPLY", stria, P["p_scar_lines"]), scar_col, (0.95, 0.8, 0.76, 1))
+    scar_col = b.mix(P["p_scar_faint"], scar_col, skin_col)  # an abrasion's is faint
     col = b.mix(P["p_scar"], col, scar_col)
 
     # blood: pools in the bed (deeper = more), wet when fresh, crust when dry; a crust cover
@@ -905,8 +942,17 @@ def _template():
     height = b.math(
         "SUBTRACT", height, b.math("MULTIPLY", stria, b.math("MULTIPLY", P["p_scar_lines"], 0.5))
     )
+    # a scar's relief: an atrophic scar sunk below the skin (its soft margin the slope), a
+    # hypertrophic one's raised cords
+    scar_h = b.math("SUBTRACT", b.math("MULTIPLY", cord, P["p_scar_ridge"]),
+                    b.math("MULTIPLY", m_open, P["p_scar_dip"]))  # fmt: skip
+    height = b.math("ADD", height, b.math("MULTIPLY", scar_h, P["p_scar"]))
     bump = b.node("ShaderNodeBump", "bump")
     bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.05))
+    scar_bump = b.math(
+        "MULTIPLY", P["p_scar"], b.math("MAXIMUM", P["p_scar_dip"], P["p_scar_ridge"])
+    )
+    bump_amount = b.math("MAXIMUM", bump_amount, b.math("MULTIPLY", scar_bump, 0.5))
     b.link(b.math("MULTIPLY", m_open, bump_amount), bump.inputs["Strength"])
     # the blisters: domes BLISTER_MM high (``set_unit`` sets the distance in scene units)
     domes = b.node("ShaderNodeBump", "blister domes")

@@ -952,3 +952,43 @@ def test_a_wet_cut_has_no_mirror_like_spots(wound, tmp_path, wound_type):
     margin = inside & ~erode(inside, 2)
     bed = erode(inside, 4)
     assert np.median(coat[margin]) < np.median(coat[bed]), "the margin is as wet as the bed"
+
+
+def test_scars_differ_by_type(wound, tmp_path):
+    """Each type heals to its own scar (the scarred age on the flat patch): a cut to a thin
+    pale line along it, an abrasion to a faint patchy area, a deep wound to a pale depressed
+    scar, a burn to an irregular mottled one (pink-red cords, hyper- and hypopigmented
+    patches). Measured on the pixels the scar visibly changes (ΔE > 3 to the unwounded
+    render) and on its shading normal."""
+    stats = {}
+    for wound_type in ("laceration", "abrasion", "deep", "burn_partial", "burn_full"):
+        aspect = 2.5 if wound_type in ("laceration", "abrasion") else 1.0
+        before, after, inside, _ = look_of(tmp_path, wound_type, "scarred", aspect)
+        de = delta_e(display(before), display(after))
+        seen = (de > 3.0) & dilate(inside, 3)
+        ys, xs = np.nonzero(seen)
+        ev = np.linalg.eigvalsh(np.cov(np.stack([xs, ys]).astype(float)))
+        c = lab(display(after))
+        normal = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs["Normal"]
+        tilt = display(emitted(tmp_path, "normal", normal.links[0].from_socket))[..., 2]
+        margin = dilate(inside, 2) & ~erode(inside, 4)
+        stats[wound_type] = {
+            "elongation": float(np.sqrt(ev[1] / ev[0])),
+            "de": float(np.median(de[seen])),
+            "seen": float(seen.sum() / inside.sum()),
+            "a_spread": float(c[..., 1][seen].std()),
+            "l_spread": float(c[..., 0][seen].std()),
+            "tilt": float(np.percentile(tilt[margin], 10)),
+        }
+    lac, abr, deep = stats["laceration"], stats["abrasion"], stats["deep"]
+    # (the one pale disc every type healed to: a cut's scar 9.4 long for 1 wide, a burn's a*
+    # spread 3.0 as a deep wound's 3.1, an abrasion's ΔE 0.89 of a deep wound's)
+    assert lac["elongation"] > 12.0, f"a cut's scar is not a thin line: {lac['elongation']:.1f}"
+    for burn, k in (("burn_partial", 1.3), ("burn_full", 1.6)):
+        spread = stats[burn]["a_spread"] / deep["a_spread"]
+        assert spread > k, f"a {burn} scar is not mottled: a* spread {spread:.2f} of a deep one's"
+    assert abr["de"] < 0.8 * deep["de"], f"an abrasion's scar is not faint: ΔE {abr['de']:.1f}"
+    assert abr["l_spread"] > 4.0, f"an abrasion's scar is not patchy: L* {abr['l_spread']:.1f}"
+    # a deep wound's scar sunk below the skin: its margin slopes (the normal tilts) more than
+    # an abrasion's or a cut's
+    assert deep["tilt"] < min(abr["tilt"], lac["tilt"]) - 0.02, stats
