@@ -631,7 +631,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 15
+VERSION = 16
 
 
 def _template():
@@ -649,12 +649,38 @@ def _template():
     nt.nodes.clear()
     b = _B(nt)
     P = {k: b.rgb(k) for k, v in look(region, wound_type, age, skin_tone).items()
-         if isinstance(v, tuple)}  # fmt: skip
-    for i, keys in enumerate(PACKS):  # three values a node (``update`` writes them at once)
-        sep = b.node("ShaderNodeSeparateColor")
-        b.link(b.rgb(f"p_pack{i}", (0.0, 0.0, 0.0, 1.0)), sep.inputs[0])
+         if isinstance(v, tuple) and k not in TABLE_COLOURS}  # fmt: skip
+    # ``p_pack0``: the (type, age) combination's index, the skin tone's switch and the seed's
+    # shift, one socket write for any change of type or age (``update``)
+    sep = b.node("ShaderNodeSeparateColor")
+    b.link(b.rgb("p_pack0", (0.0, 0.0, 0.0, 1.0)), sep.inputs[0])
+    P["p_tone_on"], P["p_seed"] = sep.outputs[1], sep.outputs[2]
+    pick = b.math("DIVIDE", b.math("ADD", sep.outputs[0], 0.5), float(len(COMBOS)))
+    # every value set by the type and age: a table of one constant colour ramp element per
+    # combination, four values a ramp (RGB and alpha), or one colour
+    table = {key: [look(region, t, a)[key] for t, a in COMBOS]
+             for keys in TABLES for key in keys}  # fmt: skip
+    for i, keys in enumerate(TABLES):
+        ramp = b.node("ShaderNodeValToRGB", f"p_table{i}")
+        b.link(pick, ramp.inputs["Fac"])
+        cr = ramp.color_ramp
+        cr.interpolation = "CONSTANT"
+        cr.elements[0].position, cr.elements[1].position = 0.0, (len(COMBOS) - 1) / len(COMBOS)
+        for j in range(1, len(COMBOS) - 1):
+            cr.elements.new(j / len(COMBOS))
+        for j, element in enumerate(sorted(cr.elements, key=lambda e: e.position)):
+            if keys[0] in TABLE_COLOURS:
+                element.color = table[keys[0]][j]
+            else:
+                vals = [table[k][j] for k in keys]
+                element.color = (*vals, *(0.0,) * (4 - len(vals)))
+        if keys[0] in TABLE_COLOURS:
+            P[keys[0]] = ramp.outputs["Color"]
+            continue
+        tsep = b.node("ShaderNodeSeparateColor")
+        b.link(ramp.outputs["Color"], tsep.inputs[0])
         for j, key in enumerate(keys):
-            P[key] = sep.outputs[j]
+            P[key] = tsep.outputs[j] if j < 3 else ramp.outputs["Alpha"]
 
     uv_node = b.node("ShaderNodeUVMap", "uv")
     uv_node.uv_map = uv_map
@@ -1015,11 +1041,12 @@ def update(
             _set(node.inputs["From Max"], hi)
     values = look(region, wound_type, age, skin_tone, seed)
     values["albedo_strength"] = 1.0 if image is not None else 0.0
-    for i, keys in enumerate(PACKS):
-        node = nodes.get(f"p_pack{i}")
-        if node is not None:
-            _set(node.outputs[0], (*(values.pop(k) for k in keys), *(0.0,) * (3 - len(keys)), 1.0))
+    combo = COMBOS.index((wound_type if wound_type in TYPES else "laceration",
+                          age if age in AGE_LOOK else "fresh"))  # fmt: skip
+    _set(nodes["p_pack0"].outputs[0], (float(combo), values["p_tone_on"], values["p_seed"], 1.0))
     for key, value in values.items():
+        if key in TABLED or key in ("p_tone_on", "p_seed"):
+            continue
         node = nodes.get(key)
         if node is not None:
             _set(node.outputs[0], value)
@@ -1028,27 +1055,41 @@ def update(
         tex.image = image
 
 
-def _packs() -> list[tuple[str, ...]]:
-    """The scalar ``p_*`` values, three to an RGB node: one socket write sets three (each
-    write makes Blender re-tag the whole tree, ~0.5 ms on a big mesh). Those an age change moves
-    come first, packed together, so that an age change writes few nodes."""
-    a, b = look("cheek", "abrasion", "fresh"), look("cheek", "abrasion", "scabbed")
-    c = look("cheek", "deep", "granulating")
-    scalars = [k for k, v in a.items() if not isinstance(v, tuple)]
-    moves = [k for k in scalars if a[k] != b[k] or a[k] != c[k]]
-    order = moves + [k for k in scalars if k not in moves]
-    return [tuple(order[i : i + 3]) for i in range(0, len(order), 3)]
+# Every (type, age) combination, in the tables' order: a type or age change sets one index.
+COMBOS = [(t, a) for t in TYPES for a in AGE_LOOK]
 
 
-PACKS = _packs()
+def _tables() -> tuple[list[tuple[str, ...]], set[str]]:
+    """The ``p_*`` values the type and age set, as the material's tables: the scalars four to
+    a colour ramp, each colour that varies one to a ramp. A socket write makes Blender re-tag
+    the whole tree (~0.8 ms on a big mesh), so a change of type or age writes one index
+    (``p_pack0``) instead of a dozen values; the tables are built once, with the template."""
+    looks = [look("cheek", t, a) for t, a in COMBOS]
+    scalars = [k for k, v in looks[0].items()
+               if not isinstance(v, tuple) and k not in ("p_tone_on", "p_seed")]  # fmt: skip
+    colours = [k for k, v in looks[0].items()
+               if isinstance(v, tuple) and any(lk[k] != v for lk in looks)]  # fmt: skip
+    tables = [tuple(scalars[i : i + 4]) for i in range(0, len(scalars), 4)]
+    return tables + [(k,) for k in colours], set(colours)
+
+
+TABLES, TABLE_COLOURS = _tables()
+TABLED = {k for keys in TABLES for k in keys}
+if len(COMBOS) > 32:  # a colour ramp holds at most 32 elements
+    raise ValueError(f"{len(COMBOS)} type and age combinations: at most 32 fit a table")
 
 
 def value(mat, key: str):
     """The value ``p_*`` material ``mat`` holds now (a float, or an RGBA tuple)."""
     nodes = mat.node_tree.nodes
-    for i, keys in enumerate(PACKS):
+    pack = nodes["p_pack0"].outputs[0].default_value
+    if key in ("p_tone_on", "p_seed"):
+        return pack[1 if key == "p_tone_on" else 2]
+    for i, keys in enumerate(TABLES):
         if key in keys:
-            return nodes[f"p_pack{i}"].outputs[0].default_value[keys.index(key)]
+            cr = nodes[f"p_table{i}"].color_ramp
+            element = sorted(cr.elements, key=lambda e: e.position)[int(round(pack[0]))]
+            return tuple(element.color) if key in TABLE_COLOURS else element.color[keys.index(key)]
     return tuple(nodes[key].outputs[0].default_value)
 
 

@@ -247,18 +247,35 @@ def test_age_and_skin_tone_retune_without_rebuilding(suzanne, wound):
     assert bpy.data.materials["Wound"] is mat
 
 
-def test_an_age_change_writes_few_nodes(addon):
-    """The values an age change moves share few packed nodes (one write each)."""
-    material = importlib_material(addon)
-    a, b = (
-        material.look("cheek", "abrasion", "fresh"),
-        material.look("cheek", "abrasion", "scabbed"),
-    )
-    moved = {k for k in a if a[k] != b[k] and not isinstance(a[k], tuple)}
-    packs = {i for i, keys in enumerate(material.PACKS) for k in keys if k in moved}
-    assert len(moved) > 10 and len(packs) <= (len(moved) + 2) // 3 + 1, (len(moved), packs)
-    values = [v for p in (a, b) for v in p.values() if not isinstance(v, tuple)]
-    assert min(values) >= 0.0  # an RGB node's channels hold no negative value
+def test_a_type_or_age_change_writes_one_socket(suzanne, wound):
+    """Each socket write re-tags the whole tree (~0.8 ms on a big mesh): an age change writes
+    one socket (the type and age's index into the material's tables), a type change that one
+    and the layer thresholds that move with the depth; the tables hold every combination's
+    values as ``look`` gives them."""
+    material = sys.modules[f"{wound.__name__.rsplit('.', 1)[0]}.material"]
+    e = add(suzanne, suzanne["seed_face"], level=2, wound_type="deep")
+    nodes = e.material.node_tree.nodes
+
+    def sockets():
+        out = {}
+        for n in nodes:
+            for s in (*n.inputs, *n.outputs):
+                if hasattr(s, "default_value"):
+                    v = s.default_value
+                    out[(n.name, s.identifier)] = tuple(v) if hasattr(v, "__len__") else v
+        return out
+
+    for wound_type, age, most in (("deep", "scabbed", 1), ("laceration", "scabbed", 3),
+                                  ("laceration", "scarred", 1)):  # fmt: skip
+        was = sockets()
+        material.update(e.material, "cheek", wound_type, age=age)
+        now = sockets()
+        changed = [k for k in now if now[k] != was[k]]
+        assert 1 <= len(changed) <= most, (wound_type, age, changed)
+        expected = material.look("cheek", wound_type, age)
+        for key in material.TABLED:
+            got = material.value(e.material, key)
+            assert got == pytest.approx(expected[key], abs=1e-6), (key, got, expected[key])
 
 
 def test_unknown_age_is_refused(suzanne, wound):
