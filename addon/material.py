@@ -631,7 +631,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 16
+VERSION = 17
 
 
 def _template():
@@ -824,7 +824,7 @@ def _template():
     col = b.mix(b.math("MULTIPLY", ring, 0.6), col, SHEET)
     # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
     # coordinates warped by a coarse noise), dark brown leather going grey-black, each plate's
-    # shade blended softly into its neighbours' (a smooth Voronoi: no flat plates with hard
+    # shade only a little of its tone (the coarse noise the rest: no flat plates with hard
     # edges), split by thin dark fissures; charred patches and a few dull waxy areas where the
     # dermis coagulated without charring, both soft-edged, by coarse noise, so that the eschar
     # fills its footprint evenly (no ring, no lighter centre)
@@ -837,10 +837,9 @@ def _template():
     b.link(warp.outputs["Color"], warped.inputs[0])
     warped.inputs[1].default_value = (0.35, 0.35, 0.35)
     b.link(tex_uv, warped.inputs[2])
-    plate_node = b.node("ShaderNodeTexVoronoi", "eschar plates", feature="SMOOTH_F1")
+    plate_node = b.node("ShaderNodeTexVoronoi", "eschar plates", feature="F1")
     b.link(warped.outputs["Vector"], plate_node.inputs["Vector"])
     plate_node.inputs["Scale"].default_value = 9.0
-    plate_node.inputs["Smoothness"].default_value = 1.0
     plate_shade = b.node("ShaderNodeSeparateColor")
     b.link(plate_node.outputs["Color"], plate_shade.inputs[0])
     crack_node = b.node("ShaderNodeTexVoronoi", "eschar cracks", feature="DISTANCE_TO_EDGE")
@@ -849,21 +848,23 @@ def _template():
     plates = crack_node.outputs["Distance"]
     # the leather's tone: the plates' blended shades, broken by the coarse and the fine noise
     jitter = b.math("SUBTRACT", char_noise, 0.5)
-    tone = b.math("ADD", plate_shade.outputs[2], b.math("MULTIPLY", jitter, 1.6))
+    tone = b.math("ADD", b.math("MULTIPLY", plate_shade.outputs[2], 0.45),
+                  b.math("ADD", b.math("MULTIPLY", jitter, 1.6), 0.275))  # fmt: skip
     tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 0.6))
     leather = b.mix(b.ramp(tone, 0.15, 0.85), (0.11, 0.058, 0.028, 1.0), (0.026, 0.023, 0.021, 1.0))
     col = b.mix(P["p_eschar"], col, leather)
     # waxy areas: few, soft-edged, dull yellow-tan (coagulated dermis), not white specks
     waxy_noise = b.noise(tex_uv, 5.0, 2.0, "waxy noise")
     waxy_field = b.math("ADD", waxy_noise, b.math("MULTIPLY", jitter, 0.3))
-    waxy_f = b.weight(waxy_field, 0.55, 0.67, b.math("MULTIPLY", P["p_waxy"], 0.85))
+    waxy_f = b.weight(waxy_field, 0.57, 0.69, b.math("MULTIPLY", P["p_waxy"], 0.85))
     col = b.mix(waxy_f, col, (0.40, 0.33, 0.22, 1.0))
     # the fissures: thin, dark, broken where the coarse noise is low
     crack = b.weight(plates, 0.045, 0.0, P["p_eschar"])
     crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), True, "fissures")
     col = b.mix(crack, col, (0.018, 0.010, 0.008, 1.0))
     # charred patches: soft-edged, from the coarse noise and the plates' shades
-    char_field = b.math("ADD", plate_shade.outputs[0], b.math("MULTIPLY", jitter, 2.0))
+    char_field = b.math("ADD", b.math("MULTIPLY", plate_shade.outputs[0], 0.3),
+                        b.math("ADD", b.math("MULTIPLY", jitter, 2.2), 0.35))  # fmt: skip
     char_f = b.weight(char_field, 0.55, 0.85, P["p_char"])
     col = b.mix(char_f, col, P["p_char_col"])
 

@@ -10,7 +10,8 @@ In one run:
     Object Mode and in Edit Mode: the whole update the sidebar's callback makes
     (``wound.on_setting_changed``: for these settings the material, the depth and, for the type,
     the weights that differ, ``wound.retune_wound``), and the material's own retune
-    (``material.update``) alone;
+    (``material.update``) alone, and alternated with the retune of ``addon/material.py`` at
+    ``--base`` on the same wound's slot (a type change);
   * the render time of the wound material against the material before it (``addon/material.py``
     at git ``main`` by default, ``--base REV``), on Suzanne at head size with the same wound,
     camera, lights and samples (Cycles, CPU): the ratio of the medians of ``--repeat``
@@ -72,7 +73,7 @@ def head_100k():
     return obj, look["scene_kit"]["nearest_face"](obj, target)
 
 
-def sidebar(repeat: int, mesh: str) -> list[tuple[str, float]]:
+def sidebar(repeat: int, mesh: str, rev: str) -> list[tuple[str, float]]:
     from wound_synthesis import material
 
     if mesh == "grid":
@@ -102,6 +103,19 @@ def sidebar(repeat: int, mesh: str) -> list[tuple[str, float]]:
     rows.append(("material.update alone, age change", statistics.median(t)))
     t = [ms(lambda: material.update(mat, "cheek", "deep", age="fresh")) for i in range(repeat)]
     rows.append(("material.update alone, nothing changed", statistics.median(t)))
+    # the material's retune at ``rev`` and now, alternated on the same wound's slot
+    base = base_material(rev)
+    w = entry.name
+    old = base.build(w + "_base", f"{w}_depth", f"{w}_UV", "cheek", "deep", bed=f"{w}_bed")
+    slot = next(i for i, m in enumerate(obj.data.materials) if m == mat)
+    t_old, t_new = [], []
+    for i in range(repeat):
+        obj.data.materials[slot] = old
+        t_old.append(ms(lambda i=i: base.update(old, "cheek", types[i % 2], age="fresh")))
+        obj.data.materials[slot] = mat
+        t_new.append(ms(lambda i=i: material.update(mat, "cheek", types[i % 2], age="fresh")))
+    rows.append((f"material.update alone, type change, at {rev}", statistics.median(t_old)))
+    rows.append(("material.update alone, type change, now", statistics.median(t_new)))
     rows.append((f"(mesh faces: {len(obj.data.polygons)})", 0.0))
     return rows
 
@@ -164,7 +178,7 @@ def main() -> None:
     ap.add_argument("--mesh", choices=("head", "grid"), default="head")
     args = ap.parse_args([a for a in sys.argv[1:] if a != "--"])
     load_addon()
-    rows = sidebar(args.repeat, args.mesh) + renders(
+    rows = sidebar(args.repeat, args.mesh, args.base) + renders(
         args.repeat, args.samples, args.size, args.base
     )
     print("| what | median |")
