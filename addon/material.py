@@ -631,7 +631,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 17
+VERSION = 18
 
 
 def _template():
@@ -773,16 +773,17 @@ def _template():
     # ~30 striae across the chart (a scratch every ~0.7 mm on a 2 cm box): at 60 (~140) they
     # were finer than a pixel at a close-up's scale, and EEVEE's few samples aliased them into
     # wavy loops on the abrasion and a net on its scar (Cycles' many samples averaged them out)
-    striae.inputs["Scale"].default_value = 14.0
-    striae.inputs["Distortion"].default_value = 0.4
+    striae.inputs["Scale"].default_value = 5.0
+    striae.inputs["Distortion"].default_value = 0.2  # (0.4: wavier, less directional)
     striae.inputs["Detail"].default_value = 2.0
     stroke = b.noise(b.scaled(tex_uv, 2.5, 18.0), 1.0, 2.0, "strokes")
-    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.88), b.ramp(stroke, 0.4, 0.55))
+    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.8), b.ramp(stroke, 0.35, 0.5))
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
-    col = b.mix(b.math("MULTIPLY", stria_f, 0.85), col, (0.17, 0.012, 0.01, 1.0))
-    # between the striae, the ridges of the scraped papillary dermis: paler, pinker
-    ridge = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.35, 0.1), P["p_scratch"])
-    col = b.mix(b.math("MULTIPLY", ridge, 0.65), col, (0.85, 0.36, 0.28, 1.0))
+    col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
+    # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two
+    # together a strong contrast across the angle, which Cycles' few samples do not wash out)
+    ridge = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.4, 0.2), P["p_scratch"])
+    col = b.mix(b.math("MULTIPLY", ridge, 0.8), col, (0.88, 0.42, 0.33, 1.0))
     pin_node = b.node("ShaderNodeTexVoronoi", "pinpoints", feature="F1")
     b.link(tex_uv, pin_node.inputs["Vector"])
     pin_node.inputs["Scale"].default_value = 32.0

@@ -1009,3 +1009,42 @@ def test_scars_differ_by_type(wound, tmp_path):
     # a deep wound's scar sunk below the skin: its margin slopes (the normal tilts) more than
     # an abrasion's or a cut's
     assert deep["tilt"] < min(abr["tilt"], lac["tilt"]) - 0.02, stats
+
+
+def test_an_abrasions_striae_stand_out_in_cycles_at_8_samples(wound, tmp_path):
+    """At a preview's 8 samples the striae still read as scratches along the angle, not a red
+    patch: the gradient across the long axis is well over that along it."""
+    obj, face = flat_wound("abrasion", 2.0, size=160, samples=8)
+    add(obj, face, level=6, level_size=2.0, wound_type="abrasion", aspect=2.0, region="cheek")
+    after = render(tmp_path, "after8")
+    nt = bpy.data.materials["Wound"].node_tree
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    ratio = anisotropy(luminance(after), erode(inside, 2))
+    assert ratio > 2.4, f"faint striae at 8 samples: anisotropy {ratio:.2f}"
+
+
+def test_an_abrasions_striae_run_straight_on_the_curved_head_in_eevee(wound, tmp_path):
+    """On the head's curved cheek, in EEVEE (a few samples), the striae run one way along the
+    angle and do not curl into loops (finer striae aliased into wavy loops): the luminance
+    gradient's direction is coherent over the wound (the resultant length of its doubled
+    angles, weighted by its magnitude, 1 for parallel stripes, 0 for loops or noise)."""
+    obj, _ = head_wound("abrasion", aspect=2.5, angle=0.6)
+    scene = bpy.context.scene
+    cam = scene.camera  # closer than ``head_wound``'s framing: the wound fills the view
+    face = obj.wounds[0].face
+    centre = obj.matrix_world @ obj.data.polygons[face].center
+    cam.location = centre + (cam.location - centre) * 0.5
+    bpy.data.objects["Sun"].data.energy = 0.7  # not overexposed in EEVEE
+    scene.render.resolution_x = scene.render.resolution_y = 160
+    nt = bpy.data.materials["Wound"].node_tree
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 4
+    lum = luminance(display(render(tmp_path, "eevee")))
+    gy, gx = np.gradient(lum)
+    core = erode(inside, 3)
+    assert core.sum() > 300, "the abrasion fills too little of the view to judge"
+    mag = np.hypot(gx, gy)[core]
+    theta = np.arctan2(gy, gx)[core]
+    coherence = abs(np.sum(mag * np.exp(2j * theta))) / np.sum(mag)
+    assert coherence > 0.5, f"the striae curl: gradient coherence {coherence:.2f}"
