@@ -631,7 +631,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 18
+VERSION = 19
 
 
 def _template():

@@ -44,7 +44,7 @@ MASK_RAMP_CHART = 0.06
 HALO = {
     "abrasion": 0.18,
     "laceration": 0.08,
-    "deep": 0.24,
+    "deep": 0.16,
     "burn_partial": 0.40,
     "burn_full": 0.44,
 }

@@ -1048,3 +1048,14 @@ def test_an_abrasions_striae_run_straight_on_the_curved_head_in_eevee(wound, tmp
     theta = np.arctan2(gy, gx)[core]
     coherence = abs(np.sum(mag * np.exp(2j * theta))) / np.sum(mag)
     assert coherence > 0.5, f"the striae curl: gradient coherence {coherence:.2f}"
+
+
+def test_a_scabbed_deep_wound_has_a_thin_soft_halo_not_a_dark_smudge(wound, tmp_path):
+    """Days old, a deep wound's halo is a thin, soft erythema / bruise band: the skin visibly
+    darkened round the outline covers well under the wound's own area."""
+    before, after, inside, _ = look_of(tmp_path, "deep", age="scabbed", aspect=1.0)
+    c_b, c_a = lab(display(before)), lab(display(after))
+    outside = dilate(inside, 20) & ~dilate(inside, 1)
+    dark = outside & (c_a[..., 0] < c_b[..., 0] - 4.0)
+    share = dark.sum() / inside.sum()
+    assert share < 0.35, f"a dark smudge round the wound: {share:.0%} of its area"
