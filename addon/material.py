@@ -137,6 +137,24 @@ TYPES = {
     },
 }
 
+# Per type, its scar (the scarred age): ``pale`` how far it goes towards the pale pink SCAR;
+# ``pig`` patches of hyper- and hypopigmented skin; ``red`` pink-red ridges (a hypertrophic
+# burn scar's cords); ``dip`` an atrophic scar's depression and ``ridge`` a hypertrophic one's
+# raised cords (bump); ``thin`` how much narrower than the wound it is (a cut heals to a line);
+# ``faint`` how much of the skin shows through it.
+SCARS = {
+    "abrasion": {"pale": 0.15, "pig": 0.8, "red": 0.0, "dip": 0.0, "ridge": 0.0, "thin": 0.0,
+                 "faint": 0.45},
+    "laceration": {"pale": 0.75, "pig": 0.0, "red": 0.15, "dip": 0.3, "ridge": 0.0, "thin": 0.55,
+                   "faint": 0.0},
+    "deep": {"pale": 0.85, "pig": 0.15, "red": 0.0, "dip": 1.0, "ridge": 0.0, "thin": 0.0,
+             "faint": 0.0},
+    "burn_partial": {"pale": 0.35, "pig": 0.7, "red": 0.6, "dip": 0.0, "ridge": 0.6, "thin": 0.0,
+                     "faint": 0.0},
+    "burn_full": {"pale": 0.4, "pig": 0.9, "red": 0.9, "dip": 0.0, "ridge": 1.0, "thin": 0.0,
+                  "faint": 0.0},
+}  # fmt: skip
+
 # Per age: multipliers and amounts.
 AGE_LOOK = {
     "fresh": {"blood": 1.0, "dry": 0.0, "crust": 0.0, "gran": 0.0, "scar": 0.0, "wet": 1.0},
@@ -175,6 +193,7 @@ SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
 BLISTER = (0.90, 0.64, 0.42)  # the base through a film of serum
+SHEET = (0.74, 0.68, 0.62, 1.0)  # peeling dead epidermis: greyish-white, translucent
 CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
 SCAR = (0.85, 0.55, 0.52)  # pale pink, mixed with the skin
@@ -216,6 +235,7 @@ def look(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
     )
     length, width = shape.OUTLINES.get(wound_type, shape.OUTLINES["laceration"])[:2]
+    scar_width = width * (1.0 - SCARS.get(wound_type, SCARS["laceration"])["thin"] * a["scar"])
     rgba = lambda c: (*c[:3], 1.0)  # noqa: E731
     return {
         "p_dermis": rgba(t["dermis"]),
@@ -251,8 +271,9 @@ def look(
         "p_sss": t["sss"],
         "p_bump": t["bump"] * (1.0 - a["scar"]),
         "p_len": length,
-        "p_wid": width,
+        "p_wid": scar_width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
+        "p_follow": (1.0 - a["scar"]) if wound_type == "laceration" else 0.0,
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
         "p_rim": t["rim"] * (1.0 - a["scar"]),
         "p_waxy": t["waxy"] * (1.0 - a["scar"]),
@@ -260,6 +281,12 @@ def look(
         # a scar's margin blends softly into the skin; its fine lines run along the angle
         "p_soft": 0.06 + 0.16 * a["scar"],
         "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.0),
+        # the type's scar (``SCARS``): set by the type alone, shown by ``p_scar``
+        **{
+            f"p_scar_{k}": v
+            for k, v in SCARS.get(wound_type, SCARS["laceration"]).items()
+            if k != "thin"
+        },  # fmt: skip
         "p_strip": t["scratch"] * a["crust"],
         "p_amp": 2.0 * shape.OUTLINES[wound_type][2],
         "p_halo_len": length + grow,
@@ -604,7 +631,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 9
+VERSION = 19
 
 
 def _template():
@@ -622,12 +649,38 @@ def _template():
     nt.nodes.clear()
     b = _B(nt)
     P = {k: b.rgb(k) for k, v in look(region, wound_type, age, skin_tone).items()
-         if isinstance(v, tuple)}  # fmt: skip
-    for i, keys in enumerate(PACKS):  # three values a node (``update`` writes them at once)
-        sep = b.node("ShaderNodeSeparateColor")
-        b.link(b.rgb(f"p_pack{i}", (0.0, 0.0, 0.0, 1.0)), sep.inputs[0])
+         if isinstance(v, tuple) and k not in TABLE_COLOURS}  # fmt: skip
+    # ``p_pack0``: the (type, age) combination's index, the skin tone's switch and the seed's
+    # shift, one socket write for any change of type or age (``update``)
+    sep = b.node("ShaderNodeSeparateColor")
+    b.link(b.rgb("p_pack0", (0.0, 0.0, 0.0, 1.0)), sep.inputs[0])
+    P["p_tone_on"], P["p_seed"] = sep.outputs[1], sep.outputs[2]
+    pick = b.math("DIVIDE", b.math("ADD", sep.outputs[0], 0.5), float(len(COMBOS)))
+    # every value set by the type and age: a table of one constant colour ramp element per
+    # combination, four values a ramp (RGB and alpha), or one colour
+    table = {key: [look(region, t, a)[key] for t, a in COMBOS]
+             for keys in TABLES for key in keys}  # fmt: skip
+    for i, keys in enumerate(TABLES):
+        ramp = b.node("ShaderNodeValToRGB", f"p_table{i}")
+        b.link(pick, ramp.inputs["Fac"])
+        cr = ramp.color_ramp
+        cr.interpolation = "CONSTANT"
+        cr.elements[0].position, cr.elements[1].position = 0.0, (len(COMBOS) - 1) / len(COMBOS)
+        for j in range(1, len(COMBOS) - 1):
+            cr.elements.new(j / len(COMBOS))
+        for j, element in enumerate(sorted(cr.elements, key=lambda e: e.position)):
+            if keys[0] in TABLE_COLOURS:
+                element.color = table[keys[0]][j]
+            else:
+                vals = [table[k][j] for k in keys]
+                element.color = (*vals, *(0.0,) * (4 - len(vals)))
+        if keys[0] in TABLE_COLOURS:
+            P[keys[0]] = ramp.outputs["Color"]
+            continue
+        tsep = b.node("ShaderNodeSeparateColor")
+        b.link(ramp.outputs["Color"], tsep.inputs[0])
         for j, key in enumerate(keys):
-            P[key] = sep.outputs[j]
+            P[key] = tsep.outputs[j] if j < 3 else ramp.outputs["Alpha"]
 
     uv_node = b.node("ShaderNodeUVMap", "uv")
     uv_node.uv_map = uv_map
@@ -674,7 +727,12 @@ def _template():
     # the margin's blend: sharp for an open wound, soft for a scar (``p_soft``)
     m_lo = b.math("SUBTRACT", 0.5, P["p_soft"])
     m_hi = b.math("ADD", 0.5, P["p_soft"])
-    m = b.math("MULTIPLY", b.ramp(m_in, m_lo, m_hi), inside_mesh, name="wound cover")
+    # ... and a cut's colour reaches wherever its geometry is cut: the mesh's outline (its seed
+    # face's vertices cut to full depth even where a slit narrower than the faces passes them
+    # by), or the cut's wall showed as a dark tick of shaded skin by the slit (``p_follow``)
+    m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi),
+               b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]))  # fmt: skip
+    m = b.math("MULTIPLY", m, inside_mesh, name="wound cover")
 
     # layers by depth: epidermis edge -> dermis (pink to red with depth) -> fat lobules
     epi = b.mix(0.45, skin_col, (0.86, 0.72, 0.64, 1.0))  # macerated epidermis: pale skin
@@ -682,17 +740,19 @@ def _template():
     f_deep = b.ramp(depth, 0.2, 1.0, name="deeper")
     dermis = b.mix(f_deep, P["p_dermis"], P["p_deep"])
     dermis = b.mix(b.math("MULTIPLY", bed_noise, 0.35), dermis, P["p_deep"])
-    # peeling epidermis: a wider, whiter margin (burns)
+    # peeling epidermis (burns): soft sheets of a greyish-white, translucent dead epidermis
+    # along the margin, shaped by a coarse noise (a fine one scattered it as confetti)
     peel_noise = b.noise(tex_uv, 9.0, 4.0, "peel noise")
-    peel = b.math("MULTIPLY", b.ramp(depth, 0.0, 0.5, 1.0, 0.0), P["p_peel"])
-    peel = b.math("MULTIPLY", peel, b.ramp(peel_noise, 0.35, 0.6), clamp=True)
+    sheet_noise = b.noise(tex_uv, 6.0, 1.0, "sheet noise")
+    peel = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.8, 1.0, 0.0), P["p_peel"])
+    peel = b.math("MULTIPLY", peel, b.ramp(sheet_noise, 0.42, 0.6), clamp=True, name="peel")
     # the shallow margin: the pale cut epidermis of a cut, or (``p_rim`` 0) the pink of the
     # scraped or scalded papillary dermis, not a white ring
     # (the pale cut epidermis is the rim's, below: a slit's tips, shallow across their whole
     # width, showed it as a pale band that broke the tip off as a dash)
     shallow = b.mix(b.math("ADD", 0.5, P["p_rim"], clamp=True), skin_col, P["p_dermis"])
     col = b.mix(f_derm, shallow, dermis)
-    col = b.mix(peel, col, (0.9, 0.86, 0.78, 1.0))
+    col = b.mix(b.math("MULTIPLY", peel, 0.6), col, SHEET)
     # the cut epidermis: a pale margin just inside the outline, broken (``p_rim``: cuts only)
     rim_f = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.6, 1.0, 0.0), P["p_rim"])
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(peel_noise, 0.3, 0.55), clamp=True)
@@ -713,16 +773,17 @@ def _template():
     # ~30 striae across the chart (a scratch every ~0.7 mm on a 2 cm box): at 60 (~140) they
     # were finer than a pixel at a close-up's scale, and EEVEE's few samples aliased them into
     # wavy loops on the abrasion and a net on its scar (Cycles' many samples averaged them out)
-    striae.inputs["Scale"].default_value = 14.0
-    striae.inputs["Distortion"].default_value = 0.4
+    striae.inputs["Scale"].default_value = 5.0
+    striae.inputs["Distortion"].default_value = 0.2  # (0.4: wavier, less directional)
     striae.inputs["Detail"].default_value = 2.0
     stroke = b.noise(b.scaled(tex_uv, 2.5, 18.0), 1.0, 2.0, "strokes")
-    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.88), b.ramp(stroke, 0.4, 0.55))
+    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.8), b.ramp(stroke, 0.35, 0.5))
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
-    col = b.mix(b.math("MULTIPLY", stria_f, 0.85), col, (0.17, 0.012, 0.01, 1.0))
-    # between the striae, the ridges of the scraped papillary dermis: paler, pinker
-    ridge = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.35, 0.1), P["p_scratch"])
-    col = b.mix(b.math("MULTIPLY", ridge, 0.65), col, (0.85, 0.36, 0.28, 1.0))
+    col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
+    # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two
+    # together a strong contrast across the angle, which Cycles' few samples do not wash out)
+    ridge = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.4, 0.2), P["p_scratch"])
+    col = b.mix(b.math("MULTIPLY", ridge, 0.8), col, (0.88, 0.42, 0.33, 1.0))
     pin_node = b.node("ShaderNodeTexVoronoi", "pinpoints", feature="F1")
     b.link(tex_uv, pin_node.inputs["Vector"])
     pin_node.inputs["Scale"].default_value = 32.0
@@ -736,9 +797,19 @@ def _template():
 
     # burns: blisters (glossy domes of clear fluid over the moist base) with peeling
     # epidermis round their edges; eschar and char
-    blis = b.voronoi(tex_uv, 4.5, "F1", "blisters")
+    # (each cell's random colour sets its blister's size and whether it has one: a few of
+    # varied size, not an even cobblestone)
+    blis_node = b.node("ShaderNodeTexVoronoi", "blister cells", feature="F1")
+    b.link(tex_uv, blis_node.inputs["Vector"])
+    blis_node.inputs["Scale"].default_value = 6.0
+    blis = blis_node.outputs["Distance"]
+    blis_cell = b.node("ShaderNodeSeparateColor")
+    b.link(blis_node.outputs["Color"], blis_cell.inputs[0])
     blis_noise = b.noise(tex_uv, 3.0, 2.0, "blister noise")
-    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.32, 0.44), P["p_blister"])
+    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.22, 0.34), P["p_blister"])
+    blis_on = b.math("MULTIPLY", blis_on, b.ramp(blis_cell.outputs[1], 0.2, 0.3))
+    size = b.math("ADD", 0.4, b.math("MULTIPLY", blis_cell.outputs[0], 0.3))
+    blis = b.math("DIVIDE", blis, b.math("DIVIDE", size, 0.46))  # 0.46 on its foot
     blis_f = b.math("MULTIPLY", b.ramp(blis, 0.46, 0.34), blis_on, name="blister")
     # a blister is a dome of clear fluid under a thin roof: the moist base shows through it,
     # a little yellower (the serum); raised as a smooth dome from the cell's centre (the bump
@@ -747,15 +818,17 @@ def _template():
     dome = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", r, r)), 0.0)
     dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
     dome = b.math("MULTIPLY", dome, blis_on)
-    col = b.mix(b.math("MULTIPLY", blis_f, 0.6), col, P["p_blister_col"])
-    # the roof's torn edge: a thin, broken white-grey fringe of peeling epidermis round some
-    ring = b.math("MULTIPLY", b.ramp(blis, 0.42, 0.48), b.ramp(blis, 0.56, 0.5))
-    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(peel_noise, 0.4, 0.55)))
-    col = b.mix(b.math("MULTIPLY", ring, 0.5), col, (0.86, 0.80, 0.72, 1.0))
+    col = b.mix(b.math("MULTIPLY", blis_f, 0.7), col, P["p_blister_col"])
+    # the roof's torn edge: a soft greyish-white fringe of peeling sheets round some
+    ring = b.math("MULTIPLY", b.ramp(blis, 0.38, 0.46), b.ramp(blis, 0.62, 0.52))
+    ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(sheet_noise, 0.35, 0.55)))
+    col = b.mix(b.math("MULTIPLY", ring, 0.6), col, SHEET)
     # full burn: dry leathery eschar. Plates of irregular size and outline (a Voronoi on
-    # coordinates warped by a coarse noise, each plate its own shade from the cell's random
-    # colour), dark brown leather going grey-black, split by thin, broken cracks; clearly
-    # charred black patches and waxy white areas where the dermis coagulated without charring
+    # coordinates warped by a coarse noise), dark brown leather going grey-black, each plate's
+    # shade only a little of its tone (the coarse noise the rest: no flat plates with hard
+    # edges), split by thin dark fissures; charred patches and a few dull waxy areas where the
+    # dermis coagulated without charring, both soft-edged, by coarse noise, so that the eschar
+    # fills its footprint evenly (no ring, no lighter centre)
     char_noise = b.noise(tex_uv, 7.0, 4.0, "char noise")
     warp = b.node("ShaderNodeTexNoise", "eschar warp")
     b.link(tex_uv, warp.inputs["Vector"])
@@ -774,26 +847,26 @@ def _template():
     b.link(warped.outputs["Vector"], crack_node.inputs["Vector"])
     crack_node.inputs["Scale"].default_value = 9.0
     plates = crack_node.outputs["Distance"]
-    # each plate's own random values (its cell's colour), broken by the coarse noise: the
-    # leather's tone (blue), charred black plates and patches (red), waxy white ones (green);
-    # uniform per plate, so their shares hold whatever the noise does over one wound
+    # the leather's tone: the plates' blended shades, broken by the coarse and the fine noise
     jitter = b.math("SUBTRACT", char_noise, 0.5)
-    tone = b.math("ADD", plate_shade.outputs[2], b.math("MULTIPLY", jitter, 2.0))
-    tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 1.2))
-    leather = b.mix(b.ramp(tone, 0.0, 1.0), (0.16, 0.08, 0.035, 1.0), (0.05, 0.038, 0.03, 1.0))
+    tone = b.math("ADD", b.math("MULTIPLY", plate_shade.outputs[2], 0.45),
+                  b.math("ADD", b.math("MULTIPLY", jitter, 1.6), 0.275))  # fmt: skip
+    tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 0.6))
+    leather = b.mix(b.ramp(tone, 0.15, 0.85), (0.11, 0.058, 0.028, 1.0), (0.026, 0.023, 0.021, 1.0))
     col = b.mix(P["p_eschar"], col, leather)
-    waxy_noise = b.noise(tex_uv, 5.0, 3.0, "waxy noise")
-    waxy_field = b.math(
-        "ADD", plate_shade.outputs[1], b.math("MULTIPLY", b.math("SUBTRACT", waxy_noise, 0.5), 1.5)
-    )
-    waxy_f = b.weight(waxy_field, 0.16, 0.1, P["p_waxy"])
-    col = b.mix(waxy_f, col, (0.62, 0.56, 0.44, 1.0))
-    # the cracks: thin, varying, broken where the coarse noise is low
-    crack = b.weight(plates, 0.05, 0.0, P["p_eschar"])
-    crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), clamp=True)
-    col = b.mix(crack, col, (0.10, 0.025, 0.015, 1.0))
-    char_field = b.math("ADD", plate_shade.outputs[0], b.math("MULTIPLY", jitter, 1.5))
-    char_f = b.weight(char_field, 0.72, 0.78, P["p_char"])
+    # waxy areas: few, soft-edged, dull yellow-tan (coagulated dermis), not white specks
+    waxy_noise = b.noise(tex_uv, 5.0, 2.0, "waxy noise")
+    waxy_field = b.math("ADD", waxy_noise, b.math("MULTIPLY", jitter, 0.3))
+    waxy_f = b.weight(waxy_field, 0.57, 0.69, b.math("MULTIPLY", P["p_waxy"], 0.85))
+    col = b.mix(waxy_f, col, (0.40, 0.33, 0.22, 1.0))
+    # the fissures: thin, dark, broken where the coarse noise is low
+    crack = b.weight(plates, 0.045, 0.0, P["p_eschar"])
+    crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), True, "fissures")
+    col = b.mix(crack, col, (0.018, 0.010, 0.008, 1.0))
+    # charred patches: soft-edged, from the coarse noise and the plates' shades
+    char_field = b.math("ADD", b.math("MULTIPLY", plate_shade.outputs[0], 0.3),
+                        b.math("ADD", b.math("MULTIPLY", jitter, 2.2), 0.35))  # fmt: skip
+    char_f = b.weight(char_field, 0.55, 0.85, P["p_char"])
     col = b.mix(char_f, col, P["p_char_col"])
 
     # age: granulation (beefy red, granular), scar (pale pink, from the skin colour, with fine
@@ -801,10 +874,22 @@ def _template():
     gran = b.voronoi(tex_uv, 120.0, "F1", "granules")
     gran_col = b.mix(b.ramp(gran, 0.0, 0.5), P["p_gran_col"], (0.25, 0.01, 0.02, 1.0))
     col = b.mix(P["p_gran"], col, gran_col)
-    scar_col = b.mix(0.4, skin_col, P["p_scar_col"])
+    # per type (``SCARS``): a cut's thin pale line, an abrasion's faint patchy pigment, a deep
+    # wound's pale depressed scar, a burn's mottled hypertrophic one
+    scar_col = b.mix(b.math("MULTIPLY", P["p_scar_pale"], 0.5), skin_col, P["p_scar_col"])
     # mottled by a soft noise, not by the striae's bands (a regular hatching on every scar)
     scar_col = b.mix(b.math("MULTIPLY", peel_noise, 0.35), scar_col, skin_col)
+    pig_noise = b.noise(tex_uv, 4.0, 3.0, "scar pigment")
+    hyper = b.weight(pig_noise, 0.53, 0.64, P["p_scar_pig"])
+    hypo = b.weight(pig_noise, 0.47, 0.36, P["p_scar_pig"])
+    scar_col = b.mix(hyper, scar_col, (0.55, 0.42, 0.36, 1.0), "MULTIPLY")  # browner, darker
+    scar_col = b.mix(b.math("MULTIPLY", hypo, 0.7), scar_col, (0.93, 0.86, 0.82, 1.0))  # paler
+    # a burn scar's hypertrophic cords: pink-red ridges along a noise's mid-line
+    cord = b.ramp(b.math("ABSOLUTE", b.math("SUBTRACT", sheet_noise, 0.5)), 0.09, 0.0)
+    cord = b.math("MULTIPLY", cord, b.ramp(pig_noise, 0.3, 0.5))
+    scar_col = b.mix(b.math("MULTIPLY", cord, P["p_scar_red"]), scar_col, (0.70, 0.22, 0.20, 1))
     scar_col = b.mix(b.math("MULTIPLY", stria, P["p_scar_lines"]), scar_col, (0.95, 0.8, 0.76, 1))
+    scar_col = b.mix(P["p_scar_faint"], scar_col, skin_col)  # an abrasion's is faint
     col = b.mix(P["p_scar"], col, scar_col)
 
     # blood: pools in the bed (deeper = more), wet when fresh, crust when dry; a crust cover
@@ -826,9 +911,8 @@ def _template():
     crust_col = b.mix(b.math("MULTIPLY", char_noise, 0.6), P["p_crust_col"], (0.18, 0.07, 0.03, 1))
     col = b.mix(crust_f, col, crust_col)
     # flakes of dead epidermis peeling off a healing partial burn (``p_flake``)
-    flake = b.weight(peel_noise, 0.56, 0.6, P["p_flake"])
-    flake = b.math("MULTIPLY", flake, b.ramp(bed_noise, 0.4, 0.5), clamp=True)
-    col = b.mix(flake, col, (0.84, 0.78, 0.68, 1.0))
+    flake = b.weight(sheet_noise, 0.6, 0.7, P["p_flake"])
+    col = b.mix(b.math("MULTIPLY", flake, 0.8), col, (0.70, 0.63, 0.54, 1.0))
 
     # patchy epidermis loss: islands of intact skin inside the outline (they show the skin,
     # reddened by the halo); more towards the margin
@@ -860,13 +944,17 @@ def _template():
     # shiny), coat on wet blood and blisters, subsurface in the dermis and through blister
     # fluid, bump from the bed, striae, blisters and granules
     wet_pool = b.math("MULTIPLY", pool, b.math("SUBTRACT", 1.0, P["p_dry"]), clamp=True)
-    rough = b.fmix(P["p_wet"], P["p_rough"], b.math("MULTIPLY", P["p_rough"], 0.45))
-    rough = b.fmix(wet_pool, rough, 0.06)
+    # wet, but not mirror-like: at 0.06 the cut's walls and tips caught the key light as
+    # white flecks; the shallow margin and a slit's tips (their skin-pink) less wet than its bed
+    wet_bed = b.math("MULTIPLY", P["p_wet"], f_derm)
+    wet_rough = b.math("MAXIMUM", b.math("MULTIPLY", P["p_rough"], 0.45), 0.25)
+    rough = b.fmix(wet_bed, P["p_rough"], wet_rough)
+    rough = b.fmix(wet_pool, rough, 0.25)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
     rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
     rough = b.fmix(m_open, 0.5, rough)
-    wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", P["p_wet"], 0.4))
+    wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", wet_bed, 0.4))
     coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
     # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
@@ -882,8 +970,17 @@ def _template():
     height = b.math(
         "SUBTRACT", height, b.math("MULTIPLY", stria, b.math("MULTIPLY", P["p_scar_lines"], 0.5))
     )
+    # a scar's relief: an atrophic scar sunk below the skin (its soft margin the slope), a
+    # hypertrophic one's raised cords
+    scar_h = b.math("SUBTRACT", b.math("MULTIPLY", cord, P["p_scar_ridge"]),
+                    b.math("MULTIPLY", m_open, P["p_scar_dip"]))  # fmt: skip
+    height = b.math("ADD", height, b.math("MULTIPLY", scar_h, P["p_scar"]))
     bump = b.node("ShaderNodeBump", "bump")
     bump_amount = b.math("MAXIMUM", P["p_bump"], b.math("MULTIPLY", P["p_scar_lines"], 0.05))
+    scar_bump = b.math(
+        "MULTIPLY", P["p_scar"], b.math("MAXIMUM", P["p_scar_dip"], P["p_scar_ridge"])
+    )
+    bump_amount = b.math("MAXIMUM", bump_amount, b.math("MULTIPLY", scar_bump, 0.5))
     b.link(b.math("MULTIPLY", m_open, bump_amount), bump.inputs["Strength"])
     # the blisters: domes BLISTER_MM high (``set_unit`` sets the distance in scene units)
     domes = b.node("ShaderNodeBump", "blister domes")
@@ -901,7 +998,7 @@ def _template():
         b.fmix(b.math("MULTIPLY", char_f, m_open), spec, 0.08), bsdf.inputs["Specular IOR Level"]
     )
     b.link(coat, bsdf.inputs["Coat Weight"])
-    bsdf.inputs["Coat Roughness"].default_value = 0.05
+    bsdf.inputs["Coat Roughness"].default_value = 0.25
     b.link(sss, bsdf.inputs["Subsurface Weight"])
     bsdf.inputs["Subsurface Radius"].default_value = (1.0, 0.25, 0.12)
     bsdf.inputs["Subsurface Scale"].default_value = 0.001
@@ -946,11 +1043,12 @@ def update(
             _set(node.inputs["From Max"], hi)
     values = look(region, wound_type, age, skin_tone, seed)
     values["albedo_strength"] = 1.0 if image is not None else 0.0
-    for i, keys in enumerate(PACKS):
-        node = nodes.get(f"p_pack{i}")
-        if node is not None:
-            _set(node.outputs[0], (*(values.pop(k) for k in keys), *(0.0,) * (3 - len(keys)), 1.0))
+    combo = COMBOS.index((wound_type if wound_type in TYPES else "laceration",
+                          age if age in AGE_LOOK else "fresh"))  # fmt: skip
+    _set(nodes["p_pack0"].outputs[0], (float(combo), values["p_tone_on"], values["p_seed"], 1.0))
     for key, value in values.items():
+        if key in TABLED or key in ("p_tone_on", "p_seed"):
+            continue
         node = nodes.get(key)
         if node is not None:
             _set(node.outputs[0], value)
@@ -959,27 +1057,41 @@ def update(
         tex.image = image
 
 
-def _packs() -> list[tuple[str, ...]]:
-    """The scalar ``p_*`` values, three to an RGB node: one socket write sets three (each
-    write makes Blender re-tag the whole tree, ~0.5 ms on a big mesh). Those an age change moves
-    come first, packed together, so that an age change writes few nodes."""
-    a, b = look("cheek", "abrasion", "fresh"), look("cheek", "abrasion", "scabbed")
-    c = look("cheek", "deep", "granulating")
-    scalars = [k for k, v in a.items() if not isinstance(v, tuple)]
-    moves = [k for k in scalars if a[k] != b[k] or a[k] != c[k]]
-    order = moves + [k for k in scalars if k not in moves]
-    return [tuple(order[i : i + 3]) for i in range(0, len(order), 3)]
+# Every (type, age) combination, in the tables' order: a type or age change sets one index.
+COMBOS = [(t, a) for t in TYPES for a in AGE_LOOK]
 
 
-PACKS = _packs()
+def _tables() -> tuple[list[tuple[str, ...]], set[str]]:
+    """The ``p_*`` values the type and age set, as the material's tables: the scalars four to
+    a colour ramp, each colour that varies one to a ramp. A socket write makes Blender re-tag
+    the whole tree (~0.8 ms on a big mesh), so a change of type or age writes one index
+    (``p_pack0``) instead of a dozen values; the tables are built once, with the template."""
+    looks = [look("cheek", t, a) for t, a in COMBOS]
+    scalars = [k for k, v in looks[0].items()
+               if not isinstance(v, tuple) and k not in ("p_tone_on", "p_seed")]  # fmt: skip
+    colours = [k for k, v in looks[0].items()
+               if isinstance(v, tuple) and any(lk[k] != v for lk in looks)]  # fmt: skip
+    tables = [tuple(scalars[i : i + 4]) for i in range(0, len(scalars), 4)]
+    return tables + [(k,) for k in colours], set(colours)
+
+
+TABLES, TABLE_COLOURS = _tables()
+TABLED = {k for keys in TABLES for k in keys}
+if len(COMBOS) > 32:  # a colour ramp holds at most 32 elements
+    raise ValueError(f"{len(COMBOS)} type and age combinations: at most 32 fit a table")
 
 
 def value(mat, key: str):
     """The value ``p_*`` material ``mat`` holds now (a float, or an RGBA tuple)."""
     nodes = mat.node_tree.nodes
-    for i, keys in enumerate(PACKS):
+    pack = nodes["p_pack0"].outputs[0].default_value
+    if key in ("p_tone_on", "p_seed"):
+        return pack[1 if key == "p_tone_on" else 2]
+    for i, keys in enumerate(TABLES):
         if key in keys:
-            return nodes[f"p_pack{i}"].outputs[0].default_value[keys.index(key)]
+            cr = nodes[f"p_table{i}"].color_ramp
+            element = sorted(cr.elements, key=lambda e: e.position)[int(round(pack[0]))]
+            return tuple(element.color) if key in TABLE_COLOURS else element.color[keys.index(key)]
     return tuple(nodes[key].outputs[0].default_value)
 
 

@@ -247,18 +247,35 @@ def test_age_and_skin_tone_retune_without_rebuilding(suzanne, wound):
     assert bpy.data.materials["Wound"] is mat
 
 
-def test_an_age_change_writes_few_nodes(addon):
-    """The values an age change moves share few packed nodes (one write each)."""
-    material = importlib_material(addon)
-    a, b = (
-        material.look("cheek", "abrasion", "fresh"),
-        material.look("cheek", "abrasion", "scabbed"),
-    )
-    moved = {k for k in a if a[k] != b[k] and not isinstance(a[k], tuple)}
-    packs = {i for i, keys in enumerate(material.PACKS) for k in keys if k in moved}
-    assert len(moved) > 10 and len(packs) <= (len(moved) + 2) // 3 + 1, (len(moved), packs)
-    values = [v for p in (a, b) for v in p.values() if not isinstance(v, tuple)]
-    assert min(values) >= 0.0  # an RGB node's channels hold no negative value
+def test_a_type_or_age_change_writes_one_socket(suzanne, wound):
+    """Each socket write re-tags the whole tree (~0.8 ms on a big mesh): an age change writes
+    one socket (the type and age's index into the material's tables), a type change that one
+    and the layer thresholds that move with the depth; the tables hold every combination's
+    values as ``look`` gives them."""
+    material = sys.modules[f"{wound.__name__.rsplit('.', 1)[0]}.material"]
+    e = add(suzanne, suzanne["seed_face"], level=2, wound_type="deep")
+    nodes = e.material.node_tree.nodes
+
+    def sockets():
+        out = {}
+        for n in nodes:
+            for s in (*n.inputs, *n.outputs):
+                if hasattr(s, "default_value"):
+                    v = s.default_value
+                    out[(n.name, s.identifier)] = tuple(v) if hasattr(v, "__len__") else v
+        return out
+
+    for wound_type, age, most in (("deep", "scabbed", 1), ("laceration", "scabbed", 3),
+                                  ("laceration", "scarred", 1)):  # fmt: skip
+        was = sockets()
+        material.update(e.material, "cheek", wound_type, age=age)
+        now = sockets()
+        changed = [k for k in now if now[k] != was[k]]
+        assert 1 <= len(changed) <= most, (wound_type, age, changed)
+        expected = material.look("cheek", wound_type, age)
+        for key in material.TABLED:
+            got = material.value(e.material, key)
+            assert got == pytest.approx(expected[key], abs=1e-6), (key, got, expected[key])
 
 
 def test_unknown_age_is_refused(suzanne, wound):
@@ -633,8 +650,10 @@ def display(linear):
 
 def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(wound, tmp_path):
     """Dry leathery eschar as a medical artist draws it: dark brown to grey-black leather in
-    irregular plates, clearly charred black patches, waxy white areas, matte; no blood; an
-    irregular margin and a wide erythema round it. L*a*b* of the display values."""
+    irregular plates blended softly into each other, split by thin dark fissures, charred black
+    patches, a few soft dull waxy areas (no white flecks), filling the footprint (no ring),
+    matte; no blood; an irregular margin and a wide erythema round it.
+    L*a*b* of the display values."""
     before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
     c = lab(display(after))
     lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
@@ -643,8 +662,15 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     assert 0.05 < black.sum() / core.sum() < 0.4, f"charred: {black.sum() / core.sum():.0%}"
     char_patches = components(black)
     assert (char_patches >= 20).sum() >= 2, f"charred patches: {sorted(char_patches)[-4:]}"
-    waxy = core & (lum > 60.0) & (chroma < 30.0)
-    assert waxy.sum() / core.sum() > 0.04, f"waxy white areas: {waxy.sum() / core.sum():.1%}"
+    # a few dull, soft-edged waxy areas (yellow-tan to grey-white), not bright white specks
+    # (flecks like broken glass or white paint)
+    waxy = core & (lum > 40.0) & (chroma < 30.0)
+    share = waxy.sum() / core.sum()
+    assert 0.01 < share < 0.2, f"waxy areas: {share:.1%}"
+    bright = (core & (lum > 70.0)).sum() / core.sum()
+    assert bright < 0.003, f"white flecks in the eschar: {bright:.1%} of it above L* 70"
+    patches = components(waxy)
+    assert patches[patches >= 20].sum() > 0.6 * waxy.sum(), f"waxy specks: {sorted(patches)[-5:]}"
     blood = ((c[..., 1] > 35.0) & (lum < 50.0))[core].mean()
     assert blood < 0.01, f"a full burn does not bleed: {blood:.1%} blood-red"
     # dark leather, brown to grey-black, not a tan: the eschar between its char and waxy
@@ -652,14 +678,28 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     leather = core & ~black & ~waxy
     assert np.median(lum[leather]) < 45.0, f"a light eschar: L* {np.median(lum[leather]):.1f}"
     assert np.median(chroma[leather]) < 20.0, f"a tan eschar: C* {np.median(chroma[leather]):.1f}"
+    # the fissures between the plates: dark thin cracks, not bright gaps
+    nt = bpy.data.materials["Wound"].node_tree
+    fissure = emitted(tmp_path, "fissure", nt.nodes["fissures"].outputs[0])[..., 0] > 0.5
+    fissure &= core & ~black
+    assert 0.01 < fissure.sum() / core.sum() < 0.2, f"fissures: {fissure.sum() / core.sum():.1%}"
+    plate = leather & ~dilate(fissure, 1)
+    dark = np.median(lum[plate]) - np.median(lum[fissure])
+    assert dark > 4.0, f"the fissures are {dark:.1f} L* darker than the plates"
+    # the eschar fills its footprint: no ring round a lighter centre
+    centre = erode(inside, 8)
+    margin = core & ~erode(inside, 6)
+    lighter = np.median(lum[centre]) - np.median(lum[margin])
+    assert abs(lighter) < 8.0, f"a ring: the centre is {lighter:.1f} L* lighter than the margin"
     # irregular plates, not an even cobblestone: at the scale of a few plates (a 9-pixel box
-    # blur) the eschar still varies, in broad patches of char, leather and waxy white
+    # blur) the eschar still varies, in broad soft patches of char, leather and waxy tan (an
+    # even eschar spreads ~2 L*)
     k = 9
     h, w = lum.shape
     blur = sum(lum[a : h - k + 1 + a, b : w - k + 1 + b] for a in range(k) for b in range(k))
     blur /= k * k
     inner = erode(core, k // 2)[k // 2 : h - k // 2, k // 2 : w - k // 2]
-    assert blur[inner].std() > 8.0, f"an even eschar: blurred L* spread {blur[inner].std():.1f}"
+    assert blur[inner].std() > 5.0, f"an even eschar: blurred L* spread {blur[inner].std():.1f}"
     # an irregular margin: the outline's length against a circle's of the same area
     edge = (inside & ~erode(inside, 1)).sum()
     q = edge**2 / (4 * np.pi * inside.sum())
@@ -686,7 +726,8 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     blister = emitted(tmp_path, "blister", nt.nodes["blister"].outputs[0])[..., 0] > 0.5
     blister &= core
     sizes = components(blister)
-    assert (sizes >= 15).sum() >= 2, f"blister domes: {sorted(sizes)[-5:]}"
+    # several, not one or two: a level-6 burn blisters in many places
+    assert (sizes >= 15).sum() >= 3, f"blister domes: {sorted(sizes)[-5:]}"
     share = blister.sum() / core.sum()
     assert 0.08 < share < 0.6, f"blisters cover {share:.0%}"
     # fluid under a glossy roof: paler and yellower than the base, smooth
@@ -702,6 +743,10 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert pale.mean() > 0.0 and 0.01 < pale.sum() / core.sum() < 0.3
     edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 5)
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
+    # in soft sheets, not scattered white specks like confetti
+    sheets = components(pale)
+    specks = sheets[sheets <= 6].sum() / pale.sum()
+    assert specks < 0.25, f"confetti: {specks:.0%} of the pale epidermis in specks of <= 6 px"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
     # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
@@ -873,3 +918,144 @@ def test_a_scar_is_matte_smooth_and_not_speckled_at_few_samples(wound, tmp_path,
     speckle = float(np.std((few - many)[core]))
     # (with its coat, wound-bed subsurface and full bump: 4.1 L* for a deep wound, 3.5 a cut)
     assert speckle < 2.0, f"a speckled scar at 8 samples: {speckle:.2f} L* from the converged one"
+
+
+def test_the_demo_cut_does_not_cut_skin_beside_its_slit(wound):
+    """The demo's cut (aspect 3, 60°, 2.5 mm levels on the head's cheek): the slit is narrower
+    than the seed face, and a seed vertex beside it, cut to full depth, folded the skin into a
+    dark tick on the slit's edge. No vertex outside the outline (``shape.outline``'s mask 0 at
+    its chart coordinates) is cut deeper than a tenth of the depth."""
+    import math
+
+    shape = sys.modules[f"{wound.__name__.rsplit('.', 1)[0]}.shape"]
+    obj, _ = head_wound("laceration", aspect=3.0, angle=math.radians(60), level_size=2.5)
+    me = obj.data
+    entry = obj.wounds[0]
+    vg = obj.vertex_groups[f"{entry.name}_depth"]
+    depth, member = np.zeros(len(me.vertices)), np.zeros(len(me.vertices), bool)
+    for v in me.vertices:
+        for g in v.groups:
+            if g.group == vg.index:
+                depth[v.index], member[v.index] = g.weight, True
+    uv = np.zeros((len(me.loops), 2))
+    me.uv_layers[f"{entry.name}_UV"].data.foreach_get("uv", uv.ravel())
+    corner_vertex = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", corner_vertex)
+    cut = np.nonzero(member)[0]
+    vuv = np.zeros((len(me.vertices), 2))
+    vuv[corner_vertex] = uv
+    mask, _, _ = shape.outline(vuv[cut], "laceration", entry.face)
+    outside = mask == 0.0
+    assert outside.any() and (~outside).any()
+    deepest = depth[cut][outside].max()
+    assert deepest <= 0.1, f"skin beside the slit cut to {deepest:.2f} of the depth"
+
+
+@pytest.mark.parametrize("wound_type", ["laceration", "deep"])
+def test_a_wet_cut_has_no_mirror_like_spots(wound, tmp_path, wound_type):
+    """Wet blood and a moist bed are glossy, not mirrors: at roughness 0.06 the walls and tips
+    of a cut caught the key light as white flecks (like white paint). Its roughness stays at
+    or above 0.25 (blisters' roofs, the one glossier layer, are a burn's), and its shallow
+    margin is less wet than its bed."""
+    _, _, inside, _ = look_of(
+        tmp_path, wound_type, aspect=2.0 if wound_type == "laceration" else 1.0
+    )
+    nt = bpy.data.materials["Wound"].node_tree
+    inputs = nt.nodes["bsdf"].inputs
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert rough[inside].min() > 0.24, f"mirror-like spots: roughness {rough[inside].min():.2f}"
+    assert inputs["Coat Roughness"].default_value >= 0.2
+    coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
+    margin = inside & ~erode(inside, 2)
+    bed = erode(inside, 4)
+    assert np.median(coat[margin]) < np.median(coat[bed]), "the margin is as wet as the bed"
+
+
+def test_scars_differ_by_type(wound, tmp_path):
+    """Each type heals to its own scar (the scarred age on the flat patch): a cut to a thin
+    pale line along it, an abrasion to a faint patchy area, a deep wound to a pale depressed
+    scar, a burn to an irregular mottled one (pink-red cords, hyper- and hypopigmented
+    patches). Measured on the pixels the scar visibly changes (ΔE > 3 to the unwounded
+    render) and on its shading normal."""
+    stats = {}
+    for wound_type in ("laceration", "abrasion", "deep", "burn_partial", "burn_full"):
+        aspect = 2.5 if wound_type in ("laceration", "abrasion") else 1.0
+        before, after, inside, _ = look_of(tmp_path, wound_type, "scarred", aspect)
+        de = delta_e(display(before), display(after))
+        seen = (de > 3.0) & dilate(inside, 3)
+        ys, xs = np.nonzero(seen)
+        ev = np.linalg.eigvalsh(np.cov(np.stack([xs, ys]).astype(float)))
+        c = lab(display(after))
+        normal = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs["Normal"]
+        tilt = display(emitted(tmp_path, "normal", normal.links[0].from_socket))[..., 2]
+        margin = dilate(inside, 2) & ~erode(inside, 4)
+        stats[wound_type] = {
+            "elongation": float(np.sqrt(ev[1] / ev[0])),
+            "de": float(np.median(de[seen])),
+            "seen": float(seen.sum() / inside.sum()),
+            "a_spread": float(c[..., 1][seen].std()),
+            "l_spread": float(c[..., 0][seen].std()),
+            "tilt": float(np.percentile(tilt[margin], 10)),
+        }
+    lac, abr, deep = stats["laceration"], stats["abrasion"], stats["deep"]
+    # (the one pale disc every type healed to: a cut's scar 9.4 long for 1 wide, a burn's a*
+    # spread 3.0 as a deep wound's 3.1, an abrasion's ΔE 0.89 of a deep wound's)
+    assert lac["elongation"] > 12.0, f"a cut's scar is not a thin line: {lac['elongation']:.1f}"
+    for burn, k in (("burn_partial", 1.3), ("burn_full", 1.6)):
+        spread = stats[burn]["a_spread"] / deep["a_spread"]
+        assert spread > k, f"a {burn} scar is not mottled: a* spread {spread:.2f} of a deep one's"
+    assert abr["de"] < 0.8 * deep["de"], f"an abrasion's scar is not faint: ΔE {abr['de']:.1f}"
+    assert abr["l_spread"] > 4.0, f"an abrasion's scar is not patchy: L* {abr['l_spread']:.1f}"
+    # a deep wound's scar sunk below the skin: its margin slopes (the normal tilts) more than
+    # an abrasion's or a cut's
+    assert deep["tilt"] < min(abr["tilt"], lac["tilt"]) - 0.02, stats
+
+
+def test_an_abrasions_striae_stand_out_in_cycles_at_8_samples(wound, tmp_path):
+    """At a preview's 8 samples the striae still read as scratches along the angle, not a red
+    patch: the gradient across the long axis is well over that along it."""
+    obj, face = flat_wound("abrasion", 2.0, size=160, samples=8)
+    add(obj, face, level=6, level_size=2.0, wound_type="abrasion", aspect=2.0, region="cheek")
+    after = render(tmp_path, "after8")
+    nt = bpy.data.materials["Wound"].node_tree
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    ratio = anisotropy(luminance(after), erode(inside, 2))
+    assert ratio > 2.4, f"faint striae at 8 samples: anisotropy {ratio:.2f}"
+
+
+def test_an_abrasions_striae_run_straight_on_the_curved_head_in_eevee(wound, tmp_path):
+    """On the head's curved cheek, in EEVEE (a few samples), the striae run one way along the
+    angle and do not curl into loops (finer striae aliased into wavy loops): the luminance
+    gradient's direction is coherent over the wound (the resultant length of its doubled
+    angles, weighted by its magnitude, 1 for parallel stripes, 0 for loops or noise)."""
+    obj, _ = head_wound("abrasion", aspect=2.5, angle=0.6)
+    scene = bpy.context.scene
+    cam = scene.camera  # closer than ``head_wound``'s framing: the wound fills the view
+    face = obj.wounds[0].face
+    centre = obj.matrix_world @ obj.data.polygons[face].center
+    cam.location = centre + (cam.location - centre) * 0.5
+    bpy.data.objects["Sun"].data.energy = 0.7  # not overexposed in EEVEE
+    scene.render.resolution_x = scene.render.resolution_y = 160
+    nt = bpy.data.materials["Wound"].node_tree
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 4
+    lum = luminance(display(render(tmp_path, "eevee")))
+    gy, gx = np.gradient(lum)
+    core = erode(inside, 3)
+    assert core.sum() > 300, "the abrasion fills too little of the view to judge"
+    mag = np.hypot(gx, gy)[core]
+    theta = np.arctan2(gy, gx)[core]
+    coherence = abs(np.sum(mag * np.exp(2j * theta))) / np.sum(mag)
+    assert coherence > 0.5, f"the striae curl: gradient coherence {coherence:.2f}"
+
+
+def test_a_scabbed_deep_wound_has_a_thin_soft_halo_not_a_dark_smudge(wound, tmp_path):
+    """Days old, a deep wound's halo is a thin, soft erythema / bruise band: the skin visibly
+    darkened round the outline covers well under the wound's own area."""
+    before, after, inside, _ = look_of(tmp_path, "deep", age="scabbed", aspect=1.0)
+    c_b, c_a = lab(display(before)), lab(display(after))
+    outside = dilate(inside, 20) & ~dilate(inside, 1)
+    dark = outside & (c_a[..., 0] < c_b[..., 0] - 4.0)
+    share = dark.sum() / inside.sum()
+    assert share < 0.35, f"a dark smudge round the wound: {share:.0%} of its area"
