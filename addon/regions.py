@@ -18,24 +18,34 @@ Landmarks first, then a template in the head's own frame:
 4. The template's scale: the depth along forward, the head's own skull width and crown
    height across and up (``head_proportions``), so a broad, narrow, long or short head keeps
    its regions in place.
-5. Each face is given the region of the template shape its centre falls in, in the head's
-   frame (nose tip at the origin, template cm), inside the face's outline (hairline,
-   sideburns, jaw line: ``facial_outline``), or -1 (not facial skin: scalp, back of the head,
-   ears, neck, the inside of the mouth, cut bases).
-6. With the mesh's edges (``face_adjacency``), the regions are grown again on the surface
-   from their cores (``grown_regions``): loose pieces (eyeballs, teeth) leave the skin, and
-   each border lies where the fronts grown from its two sides meet.
+5. Landmarks on the face's midline profile (``find_landmarks``): the subnasale, the lips'
+   meeting (stomion), the labiomental groove and the nasion, each the profile's deepest dip
+   near where the generated head has it.
+6. Each face is given its region by smooth curves in the head's frame (nose tip at the
+   origin, template cm; ``BORDERS_CM``) through those landmarks and the eye: the brows' arch
+   (forehead), the temporal line (forehead / temple), the zygomatic arch from the eye's outer
+   corner back towards the ear (temple / cheek), the nasolabial fold from the nose's wing past
+   the mouth's corner (lips / cheek), a line from the mouth's corner back along the mandible
+   (cheek / jaw), the chin's sides; the eyelid an ellipse round the eye, the nose tapering to
+   its root. Inside the face's outline (hairline, sideburns, jaw line: ``facial_outline``)
+   only; elsewhere -1 (not facial skin: scalp, back of the head, ears, neck, the mouth's slit,
+   cut bases).
+7. With the mesh's edges (``face_adjacency``), the regions are grown again on the surface
+   (``grown_regions``): loose pieces (eyeballs, teeth) leave the skin, the skin / not-skin
+   border lies where the fronts grown from either side meet, and the regions' borders follow
+   the mesh's faces from cores that keep the curves nearly where they are.
 
-The template's shapes are in cm for a head 20 cm deep from the nose tip to the back
-(``TEMPLATE_CM``, the eyelid's ellipse, the nose's taper, the outline); they were set from the
-generated head ``blend_fixtures/head.blend`` (its ``truth_region``), so that head as it is
-is no test of heads the template was not fitted to: its stretched and decimated copies and
-the hard scans are (``bench/bench_regions.py`` measures them all).
+The curves' constants are in cm for a head 20 cm deep from the nose tip to the back
+(``BORDERS_CM``, ``LANDMARKS_CM``, the eyelid's ellipse, the nose's taper, the outline); they
+were set from the generated head ``blend_fixtures/head.blend`` (its ``truth_region``), so that
+head as it is is no test of heads the curves were not fitted to: its stretched and decimated
+copies and the hard scans are (``bench/bench_regions.py`` measures them all).
 
 A crease-weighted metric (a cost per radian the surface turns between two faces) was
-measured and is off (``CREASE_CM_PER_RADIAN = 0``): at 1, 3 and 8 cm per radian it matched
-the generated head's truth worse (0.873 against 0.876 right on a stretched copy), as that
-truth's borders are drawn as curves in the head's frame, not along its folds.
+measured and is off (``CREASE_CM_PER_RADIAN = 0``): at 1, 3 and 8 cm per radian the stretched
+copy (1.15, 1, 1) of the generated head matched its truth worse (0.912, 0.904, 0.895 right
+against 0.915), as that truth's borders are drawn as curves in the head's frame, not along its
+folds.
 """
 
 from __future__ import annotations
@@ -48,19 +58,40 @@ from . import skin
 
 REGIONS = list(skin.REGIONS)
 
-# region -> (|x| low, |x| high, y low, y high) in cm for a head 20 cm deep; z (forward) must
-# be within FRONT_CM of the nose tip. First match wins, in this order.
-TEMPLATE_CM = (
-    ("nose", (0.0, 1.7, -0.9, 3.9)),
-    ("eyelid", (1.2, 4.5, 2.1, 4.1)),
-    ("upper_lip", (0.0, 2.4, -3.0, -0.9)),
-    ("lower_lip", (0.0, 2.9, -4.8, -3.0)),
-    ("chin", (0.0, 2.2, -7.0, -4.8)),
-    ("forehead", (0.0, 4.1, 4.1, 9.6)),
-    ("temple", (4.1, 6.3, 2.0, 8.6)),
-    ("cheek", (1.6, 6.3, -2.9, 4.1)),
-    ("jaw", (2.2, 6.3, -6.6, -2.9)),
-)
+# The regions' borders: smooth curves in template cm (x = |lateral|, y up, z forward from the
+# nose tip), anchored on the landmarks found on the midline profile (``find_landmarks``) and
+# the eye's centre; set against the generated head's truth (``bench/bench_regions.py``).
+BORDERS_CM = {
+    # the forehead lies above the brows: y = peak - bend (x - eye x)^2, highest over the eye
+    "brow": (5.4, 0.28),
+    # forehead / temple, the temporal line: x = a + b (y - eye y) + c (y - eye y)^2
+    "temporal": (4.2, -0.04, 0.0),
+    # temple / cheek, the zygomatic arch from the eye's outer corner back to the ear's top:
+    # y = eye y - a + b (-z - c)
+    "zygoma": (1.1, -0.04, 4.2),
+    # the nasolabial fold from the nose's wing past the mouth's corner, bounding both lips:
+    # x = a + b d + c d^2, d = how far under the subnasale
+    "fold": (1.95, 0.44, -0.04),
+    # chin / jaw beside it: x = a + b (how far under the labiomental groove)
+    "chin": (2.25, -0.135),
+    # cheek / jaw, from the mouth's corner back along the mandible: y = stomion + a + b (-z - c)
+    "jaw": (-0.65, 0.137, 2.65),
+    # the lips' borders from the landmarks: the top under the subnasale, the lips' meeting at
+    # the stomion, the lower lip's bottom under the labiomental groove, each this far above
+    "lips": (0.04, -0.05, -0.34),
+}
+# Landmarks on the midline profile (the frontmost surface within PROFILE_HALF_CM of the mirror
+# plane), each the deepest point of the profile within LANDMARK_SLACK_CM of its height on the
+# generated head: the subnasale (under the nose), the stomion (the lips' meeting), the
+# labiomental groove (lower lip / chin); the nasion (the nose's root) above the tip.
+LANDMARKS_CM = {"subnasale": -1.0, "stomion": -3.0, "labiomental": -4.8, "nasion": 3.9}
+LANDMARK_SLACK_CM = 0.8
+LANDMARK_MIN_DIP_CM = 0.05  # how far behind the line across its window a dip must reach
+# The mouth's slit, not skin: within MOUTH_SLIT_CM[0] of the lips' meeting, inside the fold,
+# faces whose normal is further than MOUTH_SLIT_CM[1] (cosine) along up or down.
+MOUTH_SLIT_CM = (0.3, 0.7)
+PROFILE_HALF_CM = 0.5
+PROFILE_STEP_CM = 0.2
 # The face's profile: (|x|, y, z) in template cm, z the frontmost surface within PROFILE_RADIUS_CM
 # of (|x|, y), measured on the generated head: mid forehead, nasion, nose bridge, upper lip,
 # lower lip, chin; eye, cheek, forehead beside the midline, beside the mouth. A frame whose
@@ -100,6 +131,7 @@ PROPORTION_LIMITS = (0.8, 1.25)
 # The surface re-growth (``grown_regions``).
 MIN_PIECE = 0.02
 CORE_CM = 1.0
+REGION_CORE_CM = 0.2
 CREASE_CM_PER_RADIAN = 0.0
 EYE_CM = (2.82, 3.02)
 EYE_RADII_CM = (1.85, 1.15, 1.0)
@@ -126,6 +158,9 @@ class Frame:
     # template cm per scene unit along (lateral, up, forward): the depth's scale, times the
     # head's own width and height against the generated head's (``head_proportions``)
     scale: np.ndarray | None = None
+    # heights of the midline profile's landmarks in template cm (``find_landmarks``)
+    landmarks: dict | None = None
+    slit: np.ndarray | None = None  # per face: the mouth's slit (``mouth_slit``)
 
     def cm_per_unit(self) -> np.ndarray:
         if self.scale is None:
@@ -145,7 +180,9 @@ class Frame:
         return {"nose_tip": r(self.nose_tip), "lateral": r(self.lateral), "up": r(self.up),
                 "forward": r(self.forward), "depth": round(float(self.depth), 6),
                 "found": self.found, "profile_cm": round(float(self.profile_cm), 3),
-                "cm_per_unit": r(self.cm_per_unit())}  # fmt: skip
+                "cm_per_unit": r(self.cm_per_unit()),
+                "landmarks_cm": {k: round(float(v), 3)
+                                 for k, v in (self.landmarks or {}).items()}}  # fmt: skip
 
 
 def head_proportions(centres, frame: Frame) -> np.ndarray:
@@ -303,26 +340,94 @@ def facial_outline(x, y, z) -> np.ndarray:
     return (y < hairline) & (z > -behind) & (y > jaw)
 
 
+def find_landmarks(x, y, z) -> dict[str, float]:
+    """Heights (template cm above the nose tip) of the midline profile's landmarks
+    (``LANDMARKS_CM``): each the deepest point of the frontmost surface near the mirror plane
+    within ``LANDMARK_SLACK_CM`` of where the generated head has it, at least
+    ``LANDMARK_MIN_DIP_CM`` behind the line across that window; or that height where the
+    profile has no surface there or no dip (such a head keeps the generated head's)."""
+    mid = np.asarray(x) < PROFILE_HALF_CM
+    ys, zs = np.asarray(y)[mid], np.asarray(z)[mid]
+    out = {}
+    for name, at in LANDMARKS_CM.items():
+        edges = np.arange(at - LANDMARK_SLACK_CM, at + LANDMARK_SLACK_CM + 1e-9, PROFILE_STEP_CM)
+        k = np.digitize(ys, edges) - 1
+        inside = (k >= 0) & (k < len(edges) - 1)
+        front = np.full(len(edges) - 1, -np.inf)
+        np.maximum.at(front, k[inside], zs[inside])
+        if not np.isfinite(front).all():
+            out[name] = at
+            continue
+        # the dip: the bin furthest behind the line joining the window's two ends
+        line = np.linspace(front[0], front[-1], len(front))
+        dip = int(np.argmin(front - line))
+        deep = front[dip] < line[dip] - LANDMARK_MIN_DIP_CM
+        out[name] = float(0.5 * (edges[dip] + edges[dip + 1])) if deep else at
+    return out
+
+
+def _brow(x, eye_x):
+    peak, bend = BORDERS_CM["brow"]
+    return peak - bend * (x - eye_x) ** 2
+
+
 def face_regions(centres, normals, frame: Frame) -> np.ndarray:
-    """Per face the index into ``REGIONS`` of its region, or -1 (not facial skin)."""
+    """Per face the index into ``REGIONS`` of its region, or -1 (not facial skin): inside the
+    face's outline, each region bounded by the smooth curves of ``BORDERS_CM`` through the
+    landmarks (``find_landmarks``, kept on ``frame.landmarks``), the eyelid an ellipse round
+    the eye and the nose tapering to its root."""
     x, y, z = frame.template_cm(centres)
     facing = np.asarray(normals, np.float64) @ frame.forward
-    out = np.full(len(x), -1, np.int32)
+    if frame.landmarks is None:
+        frame.landmarks = find_landmarks(x, y, z)
+    mark = dict(frame.landmarks)  # the lips' borders: their landmarks, moved by BORDERS_CM
+    for name, offset in zip(("subnasale", "stomion", "labiomental"), BORDERS_CM["lips"],
+                            strict=True):  # fmt: skip
+        mark[name] += offset
+    ex, ey = EYE_CM
     front = facial_outline(x, y, z) & (facing > -0.1)
-    for name, (x0, x1, y0, y1) in reversed(TEMPLATE_CM):  # first match wins: paint it last
-        if name == "eyelid":
-            ex, ey = EYE_CM
-            rx, above, below = EYE_RADII_CM
-            ry = np.where(y > ey, above, below)
-            inside = front & (((x - ex) / rx) ** 2 + ((y - ey) / ry) ** 2 < 1.0)
-        else:
-            inside = front & (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
-            if name == "nose":
-                inside &= x < NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y
-        out[inside] = REGIONS.index(name)
+    r = np.full(len(x), REGIONS.index("cheek"), np.int32)
+    # cheek / jaw: under a line from the mouth's corner back along the mandible, beside the fold
+    a, b, c = BORDERS_CM["jaw"]
+    r[y < mark["stomion"] + a + b * (-z - c)] = REGIONS.index("jaw")
+    # the temple: above the zygomatic arch, beside the temporal line
+    a, b, c = BORDERS_CM["temporal"]
+    dy = y - ey
+    beside = x > a + b * dy + c * dy * dy
+    za, zb, zc = BORDERS_CM["zygoma"]
+    r[beside & (y > ey - za + zb * (-z - zc))] = REGIONS.index("temple")
+    r[~beside & (y > _brow(x, ex))] = REGIONS.index("forehead")
+    # the lips and the chin, inside the nasolabial fold
+    a, b, c = BORDERS_CM["fold"]
+    d = np.clip(mark["subnasale"] - y, 0.0, None)
+    inside_fold = x < a + b * d + c * d * d
+    under_nose = inside_fold & (y < mark["subnasale"])
+    r[under_nose & (y >= mark["stomion"])] = REGIONS.index("upper_lip")
+    r[under_nose & (y < mark["stomion"]) & (y >= mark["labiomental"])] = REGIONS.index("lower_lip")
+    a, b = BORDERS_CM["chin"]
+    below = y < mark["labiomental"]
+    r[below & (x < a + b * (mark["labiomental"] - y))] = REGIONS.index("chin")
+    r[below & (x >= a + b * (mark["labiomental"] - y))] = REGIONS.index("jaw")
+    # the eyelid: an ellipse round the eye
+    rx, above, under = EYE_RADII_CM
+    ry = np.where(y > ey, above, under)
+    r[((x - ex) / rx) ** 2 + ((y - ey) / ry) ** 2 < 1.0] = REGIONS.index("eyelid")
+    # the nose: from under its tip to its root, narrowing upwards
+    nose = (y >= mark["subnasale"] + 0.1) & (y < mark["nasion"])
+    r[nose & (x < NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y)] = REGIONS.index("nose")
     tip = np.sqrt(x * x + y * y + z * z) < NOSE_TIP_CM
-    out[tip & (facing > 0.0)] = REGIONS.index("nose_tip")
-    return out
+    r[tip & (facing > 0.0)] = REGIONS.index("nose_tip")
+    frame.slit = mouth_slit(normals, frame, y, mark["stomion"], inside_fold)
+    front &= ~frame.slit
+    return np.where(front, r, -1).astype(np.int32)
+
+
+def mouth_slit(normals, frame: Frame, y, stomion: float, inside_fold) -> np.ndarray:
+    """The mouth's slit (not skin): within ``MOUTH_SLIT_CM[0]`` of the lips' meeting, inside
+    the nasolabial fold, the faces turned up or down (``MOUTH_SLIT_CM[1]``, a cosine)."""
+    half, turned = MOUTH_SLIT_CM
+    vertical = np.abs(np.asarray(normals, np.float64) @ frame.up) > turned
+    return (np.abs(y - stomion) < half) & vertical & inside_fold
 
 
 def face_adjacency(offsets, corner_vert) -> np.ndarray:
@@ -395,18 +500,43 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
     return np.bincount(parent, minlength=n)[parent]
 
 
+def _grown(n: int, pairs: np.ndarray, length: np.ndarray, cost: np.ndarray,
+           labels: np.ndarray, core_cm: float, seeds: np.ndarray) -> np.ndarray:  # fmt: skip
+    """``labels`` re-grown over the faces from their cores: the ``seeds`` faces at least
+    ``core_cm`` (or half their label's own inner depth, for a small one) from a face of
+    another label, by ``length`` on the surface; every face reached takes the label of the
+    core nearest by ``cost`` (-2 where none reaches)."""
+    a, b = pairs[:, 0], pairs[:, 1]
+    border = np.zeros(n, bool)
+    differ = labels[a] != labels[b]
+    border[a[differ]] = border[b[differ]] = True
+    # followed only to twice core_cm, as far as the core's test below looks: a face further
+    # from every border is a core face whatever its label's depth (so is a piece with none)
+    inner, _ = _grow(_graph(n, pairs, length), border, labels, limit=2.0 * core_cm)
+    inner[~np.isfinite(inner)] = 2.0 * core_cm
+    deepest = np.zeros(int(labels.max(initial=0)) + 2)
+    np.maximum.at(deepest, labels + 1, inner)
+    core = (inner >= np.minimum(core_cm, 0.5 * deepest[labels + 1])) & seeds
+    outside = np.zeros(n, bool)  # core faces with a face outside the cores beside them
+    outside[a[~core[b]]] = outside[b[~core[a]]] = True
+    _, grown = _grow(_graph(n, pairs, cost), core, labels, fronts=core & outside)
+    return grown
+
+
 def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
                   pairs: np.ndarray) -> np.ndarray:  # fmt: skip
-    """The template's regions re-grown over the surface so that their borders follow the face.
+    """The template's regions re-grown over the surface, so that its borders lie on the mesh
+    where the fronts grown from either side meet.
 
     1. Faces of a connected piece smaller than ``MIN_PIECE`` of the mesh (eyeballs, teeth,
        loose shells) are not facial skin.
-    2. Seeds: each region's core, the faces at least ``CORE_CM`` (or half the region's own
-       inner depth, for a small one) from the template's border, by distance on the surface.
-    3. Every face takes the region of the seed nearest by a metric that charges
-       ``CREASE_CM_PER_RADIAN`` for every radian the surface turns between two faces: fronts
-       grown from either side of a fold (nasolabial fold, jaw line, brow, the nose's sides)
-       meet on it, rather than at the template's straight cut.
+    2. The skin / not-skin split: each region's core and the not-skin's (the faces at least
+       ``CORE_CM`` from the template's borders, by distance on the surface) grown until the
+       fronts meet; skin is where a region's front arrives first.
+    3. The regions on that skin: each region's core, the faces at least ``REGION_CORE_CM``
+       from its template border (the smooth curves of ``BORDERS_CM``, kept nearly as they
+       are), grown over the skin. The metric charges ``CREASE_CM_PER_RADIAN`` for every radian
+       the surface turns between two faces.
     """
     n = len(template)
     if len(pairs) == 0:
@@ -419,27 +549,18 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     length = np.linalg.norm(cm[a] - cm[b], axis=1)
     nrm = np.asarray(normals, np.float64)
     turn = np.arccos(np.clip((nrm[a] * nrm[b]).sum(1), -1.0, 1.0))
+    cost = length + CREASE_CM_PER_RADIAN * turn
     labels = template.astype(np.int64)
     piece = _components(n, pairs)
-    labels = np.where(piece < MIN_PIECE * n, -1, labels)
-    border = np.zeros(n, bool)
-    differ = labels[a] != labels[b]
-    border[a[differ]] = border[b[differ]] = True
-    # followed only to twice CORE_CM, as far as the core's test below looks: a face further
-    # from every border is a core face whatever its region's depth (so is a piece with none)
-    inner, _ = _grow(_graph(n, pairs, length), border, labels, limit=2.0 * CORE_CM)
-    inner[~np.isfinite(inner)] = 2.0 * CORE_CM
-    deepest = np.zeros(len(REGIONS) + 1)
-    np.maximum.at(deepest, labels + 1, inner)
-    core = inner >= np.minimum(CORE_CM, 0.5 * deepest[labels + 1])
-    core &= piece >= MIN_PIECE * n
-    outside = np.zeros(n, bool)  # core faces with a face outside the cores beside them
-    outside[a[~core[b]]] = outside[b[~core[a]]] = True
-    graph = _graph(n, pairs, length + CREASE_CM_PER_RADIAN * turn)
-    _, grown = _grow(graph, core, labels, fronts=core & outside)
-    out = np.where(grown == -2, labels, grown).astype(np.int32)
-    out[piece < MIN_PIECE * n] = -1
-    return out
+    whole = piece >= MIN_PIECE * n
+    labels = np.where(whole, labels, -1)
+    split = _grown(n, pairs, length, cost, labels, CORE_CM, whole)
+    skin_side = np.where(split == -2, labels, split) >= 0
+    grown = _grown(n, pairs, length, cost, labels, REGION_CORE_CM, whole & (labels >= 0))
+    skin_side &= whole & (grown >= 0)
+    if frame.slit is not None and len(frame.slit) == n:
+        skin_side &= ~frame.slit
+    return np.where(skin_side, grown, -1).astype(np.int32)
 
 
 def find_regions(centres, normals, areas, up=None, forward=None,

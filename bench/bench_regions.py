@@ -8,6 +8,9 @@ agreement over all faces, the lowest per-region IoU, and the time ``find_regions
 The heads: ``blend_fixtures/head.blend`` as it is, turned and scaled (seeds 4 and 7), stretched
 per axis (the three stretches of ``test_regions_on_a_stretched_head_turned_and_scaled``) and
 re-meshed by Blender's Decimate at 0.3 and 0.1 (``test_regions_on_a_decimated_copy_of_the_head``).
+Then the hard scans the tests use (``meshtag.hard_scan("head")``, seeds 0-3 and 5, up given),
+which have no truth: the share of their faces found facial, the regions found, the lips'
+landmarks, and how many faces keep their region on a copy turned and scaled (seed 2, x250).
 """
 
 from __future__ import annotations
@@ -72,6 +75,24 @@ def main() -> int:
         pairs = pairs_of(obj)
         rot = rotation(21)
         report(f"decimated {ratio}", c @ rot.T, n @ rot.T, a, carried)
+    from test_dataset_regions import triangles
+
+    import meshtag
+
+    for seed in (0, 1, 2, 3, 5):
+        positions, offsets, corners = meshtag.hard_scan("head", seed=seed, faces=20000)
+        c, n, a = triangles(positions, corners)
+        up = np.array([0.0, 0.0, 1.0])
+        t = time.perf_counter()
+        found, frame = regions.find_regions(c, n, a, up=up)
+        took = time.perf_counter() - t
+        rot = rotation(2)
+        turned, _ = regions.find_regions(c @ rot.T * 250.0, n @ rot.T, a * 250.0**2, up=rot @ up)
+        marks = " ".join(f"{k} {v:.1f}" for k, v in frame.landmarks.items())
+        kinds = len(np.unique(found[found >= 0]))
+        print(f"{f'hard scan seed {seed} template':43s} {len(c):7d} faces  "
+              f"facial {(found >= 0).mean():.3f}  {kinds} regions  "
+              f"turned same {(turned == found).mean():.3f}  {marks}  {took:.2f} s")  # fmt: skip
     return 0
 
 

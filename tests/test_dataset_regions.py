@@ -246,7 +246,8 @@ def test_regions_on_the_generated_head_turned_and_scaled_match_its_truth(
 ):
     """No hint: the landmarks give the frame (the head is metres, +Z up, looking -Y, before
     it is turned); the regions grown on its surface match the head's own truth_region
-    (``bench/bench_regions.py``: 0.859 of the facial faces, 0.969 of the skin split)."""
+    (``bench/bench_regions.py``: 0.915 of the facial faces, 0.969 of the skin split, each
+    region's IoU 0.56 or more; 0.859, 0.969 and 0.52 with the template of boxes)."""
     centres, normals, areas, truth, truth_skin = head
     rot = np.eye(3) if seed == 0 else rotation(seed)
     moved = centres @ rot.T * scale + np.array([0.4, 1.0, -2.0]) * scale
@@ -258,11 +259,59 @@ def test_regions_on_the_generated_head_turned_and_scaled_match_its_truth(
     tip = rot.T @ (frame.nose_tip / scale - np.array([0.4, 1.0, -2.0]))
     assert np.linalg.norm(tip - tip_truth) < 0.01, "the nose tip within 1 cm"
     face = truth >= 0
-    assert (found[face] == truth[face]).mean() > 0.85
-    assert ((found >= 0) == (truth_skin == 1)).mean() > 0.96
+    assert (found[face] == truth[face]).mean() > 0.905
+    assert ((found >= 0) == (truth_skin == 1)).mean() > 0.965
     for i, name in enumerate(regions.REGIONS):
         iou = ((found == i) & (truth == i)).sum() / ((found == i) | (truth == i)).sum()
-        assert iou > 0.45, (name, iou)
+        assert iou > 0.53, (name, iou)
+
+
+def test_a_landmark_is_the_profiles_dip_near_its_place_or_stays_where_it_was():
+    """``find_landmarks``: on a midline profile with a dip 0.4 cm under the generated head's
+    stomion, the stomion is found there; a profile with no dip keeps every default."""
+    y = np.linspace(-8.0, 8.0, 4001)
+    x = np.zeros_like(y)
+    flat = -0.1 * y  # a straight slope: no dip anywhere
+    assert regions.find_landmarks(x, y, flat) == regions.LANDMARKS_CM
+    at = regions.LANDMARKS_CM["stomion"] - 0.4
+    dipped = flat - 0.8 * np.exp(-(((y - at) / 0.15) ** 2))
+    found = regions.find_landmarks(x, y, dipped)
+    assert found["stomion"] == pytest.approx(at, abs=0.11)
+    assert found["nasion"] == regions.LANDMARKS_CM["nasion"]
+    far = np.c_[np.full(4001, 3.0)]  # off the midline: no profile, the defaults
+    assert regions.find_landmarks(far[:, 0], y, dipped) == regions.LANDMARKS_CM
+
+
+def test_region_borders_on_the_generated_head_follow_its_face(head, head_pairs):
+    """The lips' borders sit at the dips of its profile, where its truth has them; the
+    nasolabial fold widens the upper lip towards the mouth; the cheek / jaw border rises
+    from the mouth's corner back along the mandible (no straight template cut)."""
+    centres, normals, areas, truth, _ = head
+    found, frame = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    x, y, z = frame.template_cm(centres)
+    names = regions.REGIONS
+    mid = (x < 0.5) & (z > -3.5)
+
+    def truth_border(upper, lower):  # the midline height where the truth turns upper to lower
+        return 0.5 * (y[mid & (truth == names.index(upper))].min()
+                      + y[mid & (truth == names.index(lower))].max())  # fmt: skip
+
+    offsets = dict(zip(("subnasale", "stomion", "labiomental"), regions.BORDERS_CM["lips"],
+                       strict=True))  # fmt: skip
+    for mark, upper, lower in (("stomion", "upper_lip", "lower_lip"),
+                               ("labiomental", "lower_lip", "chin")):  # fmt: skip
+        at = frame.landmarks[mark] + offsets[mark]
+        assert at == pytest.approx(truth_border(upper, lower), abs=0.3), mark
+    lip = found == names.index("upper_lip")
+
+    def widest(low, high):
+        return x[lip & (y >= low) & (y < high)].max()
+
+    stomion = frame.landmarks["stomion"]
+    assert widest(stomion, stomion + 0.4) > widest(-1.4, -1.0) + 0.5
+    jaw = found == names.index("jaw")
+    tops = [y[jaw & (np.abs(z - depth) < 0.5)].max() for depth in (-4.0, -8.0)]
+    assert tops[1] > tops[0] + 0.3
 
 
 # ----------------------------------------------------------------------------- sizes in mm
@@ -373,7 +422,8 @@ def right_fraction(found, truth):
 @pytest.mark.parametrize("s", [(1.15, 1.0, 1.0), (1.0, 0.9, 1.1), (0.9, 1.1, 0.95)])
 def test_regions_on_a_stretched_head_turned_and_scaled(head, head_pairs, s):
     """The template scaled by the head's own width and height (``regions.head_proportions``):
-    0.857-0.863 right (``bench/bench_regions.py``; 0.66-0.77 with the depth's scale alone)."""
+    0.911-0.919 right (``bench/bench_regions.py``; 0.857-0.863 with the template of boxes,
+    0.66-0.77 with the depth's scale alone)."""
     centres, normals, areas, truth, _ = stretched(head, s)
     rot, scale = rotation(int(s[0] * 100)), 25.0
     found, frame = regions.find_regions(centres @ rot.T * scale, normals @ rot.T,
@@ -382,7 +432,7 @@ def test_regions_on_a_stretched_head_turned_and_scaled(head, head_pairs, s):
     assert rot.T @ frame.forward @ [0, -1, 0] > 0.98
     got = right_fraction(found, truth)
     print(f"stretched {s}: {got:.3f} of the facial faces in their true region")
-    assert got > 0.85
+    assert got > 0.905
 
 
 @pytest.mark.parametrize("ratio", [0.3, 0.1])
@@ -400,7 +450,7 @@ def test_regions_on_a_decimated_copy_of_the_head(addon, ratio):
     assert rot.T @ frame.forward @ [0, -1, 0] > 0.98
     got = right_fraction(found, carried)
     print(f"decimated {ratio} ({n} faces): {got:.3f} of the facial faces in their true region")
-    assert got > 0.86  # bench/bench_regions.py: 0.866 and 0.872 (0.853-0.856 before)
+    assert got > 0.905  # bench/bench_regions.py: 0.916 and 0.913 (0.866 and 0.872 with boxes)
 
 
 # ----------------------------------------------------------------------------- the default
