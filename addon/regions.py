@@ -65,7 +65,7 @@ BORDERS_CM = {
     # the forehead lies above the brows: y = peak - bend (x - eye x)^2, highest over the eye
     "brow": (5.4, 0.28),
     # forehead / temple, the temporal line: x = a + b (y - eye y) + c (y - eye y)^2
-    "temporal": (4.2, -0.04, 0.0),
+    "temporal": (4.2, 0.06, -0.02),
     # temple / cheek, the zygomatic arch from the eye's outer corner back to the ear's top:
     # y = eye y - a + b (-z - c)
     "zygoma": (1.1, -0.04, 4.2),

@@ -246,7 +246,7 @@ def test_regions_on_the_generated_head_turned_and_scaled_match_its_truth(
 ):
     """No hint: the landmarks give the frame (the head is metres, +Z up, looking -Y, before
     it is turned); the regions grown on its surface match the head's own truth_region
-    (``bench/bench_regions.py``: 0.915 of the facial faces, 0.969 of the skin split, each
+    (``bench/bench_regions.py``: 0.912 of the facial faces, 0.970 of the skin split, each
     region's IoU 0.56 or more; 0.859, 0.969 and 0.52 with the template of boxes)."""
     centres, normals, areas, truth, truth_skin = head
     rot = np.eye(3) if seed == 0 else rotation(seed)
@@ -422,7 +422,7 @@ def right_fraction(found, truth):
 @pytest.mark.parametrize("s", [(1.15, 1.0, 1.0), (1.0, 0.9, 1.1), (0.9, 1.1, 0.95)])
 def test_regions_on_a_stretched_head_turned_and_scaled(head, head_pairs, s):
     """The template scaled by the head's own width and height (``regions.head_proportions``):
-    0.911-0.919 right (``bench/bench_regions.py``; 0.857-0.863 with the template of boxes,
+    0.910-0.915 right (``bench/bench_regions.py``; 0.857-0.863 with the template of boxes,
     0.66-0.77 with the depth's scale alone)."""
     centres, normals, areas, truth, _ = stretched(head, s)
     rot, scale = rotation(int(s[0] * 100)), 25.0
@@ -450,7 +450,7 @@ def test_regions_on_a_decimated_copy_of_the_head(addon, ratio):
     assert rot.T @ frame.forward @ [0, -1, 0] > 0.98
     got = right_fraction(found, carried)
     print(f"decimated {ratio} ({n} faces): {got:.3f} of the facial faces in their true region")
-    assert got > 0.905  # bench/bench_regions.py: 0.916 and 0.913 (0.866 and 0.872 with boxes)
+    assert got > 0.905  # bench/bench_regions.py: 0.910 and 0.911 (0.866 and 0.872 with boxes)
 
 
 # ----------------------------------------------------------------------------- the default
