@@ -3,6 +3,7 @@ equal samples and resolution, the time per stage, and Cycles options.
 
     .venv/bin/python bench/bench_dataset.py [--images 2] [--rounds 3] [--size 256]
                         [--samples 16] [--baseline-ref main] [--out out/bench_dataset]
+                        [--only regions]
 
 Every run is the same spec (the generated head, 2 random wounds per image, one image per
 job) in one process, as ``addon/batch.py --spec`` runs it:
@@ -10,17 +11,23 @@ job) in one process, as ``addon/batch.py --spec`` runs it:
 - ``baseline``: the add-on of ``--baseline-ref`` (``git archive`` of that commit's
   ``addon/``, run from a temporary folder) writing render, mask and meta;
 - ``this``: this checkout writing the same files; the ratio of the two is the speed-up;
-- ``this, all maps``: plus instances, semantic, depth, normal and tissue maps and COCO;
+- ``this, + regions``: the same with the facial regions found and the wounds on skin;
+- ``this, + regions, all maps``: plus instances, semantic, depth, normal and tissue maps
+  and COCO;
 - Cycles options on ``this``: adaptive sampling, no denoiser, persistent data, tile size 64,
   adaptive sampling without the denoiser.
 
-Random wounds go anywhere on the mesh (``"regions": "any"``, as the baseline places them)
-except in ``this, all maps``, which finds the facial regions.
+Random wounds go anywhere on the mesh (``"regions": "any"``) except in the ``+ regions``
+runs, which find the facial regions and place on skin; the baseline's spec leaves
+``regions`` out, so a baseline that knows it places its random wounds as its default says
+(on skin, for ``main`` once regions came in). ``--only regions``: the baseline and the runs
+without Cycles options alone.
 
 Every configuration runs once per round, in turn, ``--rounds`` times (the ratios then hold
 on a machine whose load changes); the table gives medians: seconds per image of wall time
-(process start included), and per image the render, the label pass and their ratio. Stage
-times come from ``$WOUND_SYNTHESIS_TIMINGS`` (``batching/run.py``). Prints a Markdown table.
+(process start included), and per image the render, the label pass and their ratio; then
+each run's stages (``regions`` the facial regions, split from ``wound``). Stage times come
+from ``$WOUND_SYNTHESIS_TIMINGS`` (``batching/run.py``). Prints a Markdown table.
 No bpy here: the batch runs as subprocesses.
 """
 
@@ -97,6 +104,7 @@ def median(values) -> float:
 
 CONFIGS = (  # name, maps, cycles options, regions
     ("this: render, mask, meta", False, None, "any"),
+    ("this: + regions", False, None, "skin"),
     ("this: + regions, all maps, COCO", True, None, "skin"),
     ("this: adaptive sampling", False, {"adaptive": True}, "any"),
     ("this: no denoiser", False, {"denoiser": "none"}, "any"),
@@ -114,7 +122,9 @@ def main() -> int:
     p.add_argument("--samples", type=int, default=16)
     p.add_argument("--baseline-ref", default="main")
     p.add_argument("--out", default=str(ROOT / "out" / "bench_dataset"))
+    p.add_argument("--only", choices=["regions"], help="the runs without Cycles options")
     args = p.parse_args()
+    configs = [c for c in CONFIGS if args.only is None or c[2] is None]
     out = Path(args.out)
     this = ROOT / "addon" / "batch.py"
     n, size, samples = args.images, args.size, args.samples
@@ -129,7 +139,7 @@ def main() -> int:
             walls.setdefault(name, []).append(
                 run(base, spec(folder, n, size, samples, False, regions=None)) / n
             )
-            for name, maps, cycles, regions in CONFIGS:
+            for name, maps, cycles, regions in configs:
                 folder = out / f"r{r}" / name.split(": ")[1].replace(" ", "_").replace(",", "")
                 timing = folder / "timings.jsonl"
                 folder.mkdir(parents=True, exist_ok=True)
@@ -157,12 +167,12 @@ def main() -> int:
               f"{'' if render is None else f'{render:.2f}'} | "
               f"{'' if label is None else f'{label:.2f}'} | "
               f"{'' if share is None else f'{share:.1%}'} |")  # fmt: skip
-    st = images[CONFIGS[0][0]]
-    keys = st[0].keys()
-    med = {k: median([i.get(k, 0.0) for i in st]) for k in keys}
-    total = sum(med.values())
-    print(f"\nstages of '{CONFIGS[0][0]}', median per image: "
-          + ", ".join(f"{k} {v:.2f} s ({v / total:.0%})" for k, v in med.items()))  # fmt: skip
+    for name, st in images.items():
+        keys = list(dict.fromkeys(k for i in st for k in i))
+        med = {k: median([i.get(k, 0.0) for i in st]) for k in keys}
+        total = sum(med.values())
+        print(f"\nstages of '{name}', median per image: "
+              + ", ".join(f"{k} {v:.2f} s ({v / total:.0%})" for k, v in med.items()))  # fmt: skip
     return 0
 
 

@@ -456,19 +456,24 @@ def test_regions_on_a_decimated_copy_of_the_head(addon, ratio):
 # ----------------------------------------------------------------------------- the default
 
 
-def test_random_wounds_go_on_facial_skin_by_default(addon, tmp_path):
+def test_random_wounds_go_on_facial_skin_by_default(addon, tmp_path, monkeypatch):
     pytest.importorskip("bpy")
     from conftest import FIXTURES
 
     head = ("--input", FIXTURES / "head.blend", "--random", 3, "--seed", 2, "--level", 2,
             "--type", "abrasion")  # fmt: skip
+    timings = tmp_path / "timings.jsonl"  # the region finding is a stage of its own
+    monkeypatch.setenv("WOUND_SYNTHESIS_TIMINGS", str(timings))  # batching/run.py TIMINGS_ENV
     meta = batch_meta(tmp_path, *head, "--output", tmp_path / "o.blend")
+    (line,) = timings.read_text().splitlines()
+    assert json.loads(line)["stages"]["regions"] > 0
     assert meta["regions"]["by_default"] and meta["regions"]["allowed"] == regions.REGIONS
     found, truth_skin = landed_regions(tmp_path / "o.blend", "Head", "truth_skin")
     for w in meta["wounds"]:
         assert found[w["seed_face"]] >= 0 and truth_skin[w["seed_face"]] == 1
         assert w["region"] == regions.REGIONS[found[w["seed_face"]]]
     assert batch_meta(tmp_path, *head, "--regions", "any", meta="a.json")["regions"] is None
+    assert "regions" not in json.loads(timings.read_text().splitlines()[1])["stages"]
 
 
 def test_random_wounds_on_a_mesh_with_no_face_fail_saying_what_to_do(addon, tmp_path):

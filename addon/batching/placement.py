@@ -127,8 +127,9 @@ def _toned(s: dict, spec: WoundSpec | None, tone: str | None) -> dict:
     return {**s, "skin_tone": tone}
 
 
-def add_wounds(job: Job, obj) -> list[dict]:
-    """Place the listed wounds, then the random ones; returns one record per new wound."""
+def add_wounds(job: Job, obj, lap=None) -> list[dict]:
+    """Place the listed wounds, then the random ones; returns one record per new wound.
+    ``lap``: called with ``"regions"`` once the facial regions are found (``run.Laps``)."""
     rng = random.Random(job.seed)
     wanted = len(job.wounds) + (job.random.count if job.random else 0)
     limit = wound.MAX_UV_MAPS
@@ -139,6 +140,8 @@ def add_wounds(job: Job, obj) -> list[dict]:
             f"and Blender allows {limit} per mesh: at most {max(limit - have, 0)} more wounds"
         )
     found = head_regions(obj, job)
+    if lap is not None and found is not None:
+        lap("regions")
     job_regions = None if found is None else found[0]
     if found is not None:
         obj["wound_synthesis_regions"] = json.dumps(found[1])

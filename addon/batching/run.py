@@ -71,7 +71,7 @@ def run_job(job: Job, state: dict, verbose: bool) -> tuple[int, list[Path], obje
         bpy.ops.object.mode_set(mode="OBJECT")
     lap("load")
     old = placement.existing_records(obj)
-    made = placement.add_wounds(job, obj)
+    made = placement.add_wounds(job, obj, lap)
     every = old + made  # wounds already in the file first: they are labelled like new ones
     arrays = mesh_bridge.MeshArrays(obj.data)
     levels = {r["name"]: placement.wound_levels(obj, r["name"]) for r in every}
