@@ -26,8 +26,9 @@ without Cycles options alone.
 Every configuration runs once per round, in turn, ``--rounds`` times (the ratios then hold
 on a machine whose load changes); the table gives medians: seconds per image of wall time
 (process start included), and per image the render, the label pass and their ratio; then
-each run's stages (``regions`` the facial regions, split from ``wound``). Stage times come
-from ``$WOUND_SYNTHESIS_TIMINGS`` (``batching/run.py``). Prints a Markdown table.
+each run's stages (``regions`` the facial regions, split from ``wound``; the baseline's
+too when it writes them, its regions then inside ``wound``). Stage times come from
+``$WOUND_SYNTHESIS_TIMINGS`` (``batching/run.py``). Prints a Markdown table.
 No bpy here: the batch runs as subprocesses.
 """
 
@@ -136,14 +137,19 @@ def main() -> int:
             # so that a machine getting busier or quieter slows them all alike
             name = "baseline " + args.baseline_ref + ": render, mask, meta"
             folder = out / f"r{r}" / "baseline"
-            walls.setdefault(name, []).append(
-                run(base, spec(folder, n, size, samples, False, regions=None)) / n
-            )
+            timing = folder / "timings.jsonl"  # read if the baseline writes them
+            folder.mkdir(parents=True, exist_ok=True)
+            timing.unlink(missing_ok=True)
+            path = spec(folder, n, size, samples, False, regions=None)
+            walls.setdefault(name, []).append(run(base, path, timings=timing) / n)
+            if timing.exists():
+                images.setdefault(name, []).extend(per_image(timing))
             for name, maps, cycles, regions in configs:
                 folder = out / f"r{r}" / name.split(": ")[1].replace(" ", "_").replace(",", "")
                 timing = folder / "timings.jsonl"
                 folder.mkdir(parents=True, exist_ok=True)
                 timing.unlink(missing_ok=True)
+                (folder / "m.jsonl").unlink(missing_ok=True)  # else a rerun skips its images
                 extra = (["--manifest", str(folder / "m.jsonl"), "--coco", str(folder / "c.json")]
                          if maps else [])  # fmt: skip
                 path = spec(folder, n, size, samples, maps, cycles, regions=regions)

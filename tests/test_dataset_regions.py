@@ -468,6 +468,7 @@ def test_random_wounds_go_on_facial_skin_by_default(addon, tmp_path, monkeypatch
     (line,) = timings.read_text().splitlines()
     assert json.loads(line)["stages"]["regions"] > 0
     assert meta["regions"]["by_default"] and meta["regions"]["allowed"] == regions.REGIONS
+    assert set(meta["regions"]["frame"]["landmarks_cm"]) == set(regions.LANDMARKS_CM)
     found, truth_skin = landed_regions(tmp_path / "o.blend", "Head", "truth_skin")
     for w in meta["wounds"]:
         assert found[w["seed_face"]] >= 0 and truth_skin[w["seed_face"]] == 1
