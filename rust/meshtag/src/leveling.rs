@@ -12,6 +12,14 @@ use crate::topology::next;
 use crate::topology::patch::{LocalFace, LocalVertex, Patch};
 use crate::{Anchor, ChartKind, Shape, Step, TagOptions, Topology};
 
+/// How far round a level's box the patch is grown before the level is tagged, in level steps
+/// (the longest anchor vector). Without it, the chart's radius of a vertex near the last
+/// level's rim could exceed its edge-path distance in the whole mesh (the shortest path leaves
+/// the patch): up to 1.089x on the 12k hard scans and 1.085x on cheburashka. With one step it
+/// is at most 1.000x on every mesh measured (docs/evaluation.md), for 10 % more instructions
+/// per level-8 tag.
+const SETTLE_MARGIN: f64 = 1.0;
+
 /// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
 const REL_TOL: f64 = 1e-9;
 /// The interior angles a seed quad may have for `Shape::Seed`: 30 to 150 degrees.
@@ -98,7 +106,7 @@ impl<'a> Leveling<'a> {
         let mut outer = candidates(&prev, &self.vectors, self.tol);
         for _ in 0..=EMPTY_LEVEL_RETRIES {
             let radius = self.vectors.map(|v| v.length() * SNAP_FRACTION);
-            self.grow_to_cover(&outer, radius.iter().copied().fold(0.0, f64::max), mt);
+            self.grow_to_cover(&outer, radius.iter().copied().fold(0.0, f64::max), 0.0, mt);
             let (chosen, quad) = snap_anchors(
                 &prev,
                 &outer,
@@ -108,7 +116,11 @@ impl<'a> Leveling<'a> {
                 |u| self.usable_vertex(u),
                 self.tol,
             );
-            self.grow_to_cover(&quad, 0.0, mt);
+            // The patch covers the box and a level step round it, so that the chart's
+            // distances to the level's vertices are settled by every path through the faces
+            // round it (the next level would grow them; the last level needs them too).
+            let margin = SETTLE_MARGIN * self.vectors.iter().map(|v| v.length()).fold(0.0, f64::max);
+            self.grow_to_cover(&quad, 0.0, margin, mt);
             let ring = Ring { inner: prev, outer: quad, tol: self.tol };
             let faces = mt.tag_level(self, i, &ring);
             if !faces.is_empty() {
@@ -136,10 +148,10 @@ impl<'a> Leveling<'a> {
         None
     }
 
-    /// Grows the patch ring by ring until no frontier vertex lies in `quad` or within `radius`
-    /// of one of its corners, or the component is used up (ML step 1); tells `mt` after each
-    /// ring.
-    fn grow_to_cover(&mut self, quad: &Quad, radius: f64, mt: &mut impl LevelTagger) {
+    /// Grows the patch ring by ring until no frontier vertex lies in `quad` widened by `margin`
+    /// or within `radius` of one of its corners, or the component is used up (ML step 1);
+    /// tells `mt` after each ring.
+    fn grow_to_cover(&mut self, quad: &Quad, radius: f64, margin: f64, mt: &mut impl LevelTagger) {
         // Per local vertex: 0 not judged yet, 1 in the box or a corner disc, 2 outside. A
         // vertex is judged once per call, however many steps the frontier takes round it.
         let mut judged = vec![0u8; self.patch.num_vertices()];
@@ -156,7 +168,7 @@ impl<'a> Leveling<'a> {
                     // ring too many.
                     let (x, n) = (chart.uv[lv.idx()], chart.normal(lv));
                     let inside = (!planar || faces_up(n, up))
-                        && (quad.contains(x, tol) || quad.0.iter().any(|c| c.distance(x) <= radius));
+                        && (quad.contains(x, tol + margin) || quad.0.iter().any(|c| c.distance(x) <= radius));
                     *j = if inside { 1 } else { 2 };
                 }
                 any |= *j == 1;

@@ -82,8 +82,12 @@ fn robust_tags_keep_every_promise_on_hard_scans() {
 fn the_exp_chart_keeps_its_distance_bounds_on_hard_scans() {
     let (mut worst_chord, mut worst_patch, mut worst_mesh) = (f64::INFINITY, 0.0f64, 0.0f64);
     let (mut vertices, mut over_mesh) = (0usize, 0usize);
-    for kind in [HardScanKind::Head, HardScanKind::Face] {
-        let (s, topo) = scan(kind, 5, 12_000);
+    // Scans 1 and 2: before the patch was grown a level step round each box, a shortest path
+    // round the last level left the patch (up to 1.09 x the edge path over the whole mesh).
+    for (kind, scan_seed) in
+        [1, 2, 5].into_iter().flat_map(|n| [(HardScanKind::Head, n), (HardScanKind::Face, n)])
+    {
+        let (s, topo) = scan(kind, scan_seed, 12_000);
         for face in seeds(&s, 16) {
             let tag = topo.tag(face, 8, &TagOptions::default()).unwrap();
             let mut in_patch = vec![false; topo.num_faces()];
