@@ -244,7 +244,9 @@ def test_seed_displacement_follows_the_skin_table(suzanne, region, wound_type, m
     outside = np.ones(len(dist), dtype=bool)
     outside[tag.vertices.astype(np.int64)] = False
     assert dist[outside].max() == 0.0
-    outer = np.setdiff1d(per_level[-1][1], per_level[-2][1])
+    # the outermost level's own vertices: on none of an inner level's faces (a ring may pinch
+    # to a vertex, where a level-4 face touches a level-2 one)
+    outer = np.setdiff1d(per_level[-1][1], np.concatenate([v for _, v in per_level[:-1]]))
     assert dist[outer].max() < 1e-9, "the profile must fall to 0 at the outermost level"
 
 
