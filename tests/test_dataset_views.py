@@ -124,13 +124,15 @@ def test_bad_camera_options_exit_2(tmp_path, camera, message):
 
 
 def test_a_view_is_accepted_on_the_labelled_pixels_of_a_slit(addon, tmp_path):
-    """Level-3 lacerations at 64x48: a slit's label (W_mask >= 0.5) may fall between pixel
+    """Level-3 lacerations at 96x72: a slit's label (W_mask >= 0.5) may fall between pixel
     centres while its faces are in view; every accepted view shows each wound in at least
-    min_pixels labelled pixels, counted by the label pass (recorded as "pixels")."""
+    min_pixels labelled pixels, counted by the label pass (recorded as "pixels"). (At 64x48
+    these slits' labels reach at most 1 px in 40 views since the tags' regions and the cut's
+    outline changed, and the batch then fails the jobs, as it must.)"""
     camera = {**CAMERA, "min_pixels": 3, "attempts": 40}
     proc = run("--input", SUZANNE, "--random", 2, "--regions", "any", "--seed", 4, "--level", 3,
                "--type", "laceration", "--aspect", 4, "--instances", tmp_path / "i.png",
-               "--meta", tmp_path / "m.json", "--resolution", "64x48", "--samples", 1,
+               "--meta", tmp_path / "m.json", "--resolution", "96x72", "--samples", 1,
                "--camera", json.dumps(camera))  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     for j in (1, 2, 3):
