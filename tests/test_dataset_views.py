@@ -127,8 +127,9 @@ def test_a_view_is_accepted_on_the_labelled_pixels_of_a_slit(addon, tmp_path):
     """Level-3 lacerations at 96x72: a slit's label (W_mask >= 0.5) may fall between pixel
     centres while its faces are in view; every accepted view shows each wound in at least
     min_pixels labelled pixels, counted by the label pass (recorded as "pixels"). (At 64x48
-    these slits' labels reach at most 1 px in 40 views since the tags' regions and the cut's
-    outline changed, and the batch then fails the jobs, as it must.)"""
+    these slits' labels reach at most 1 px in 40 views since the patch is grown a level step
+    round each box, which changes the tags' regions, and the batch then fails the jobs, as it
+    must.)"""
     camera = {**CAMERA, "min_pixels": 3, "attempts": 40}
     proc = run("--input", SUZANNE, "--random", 2, "--regions", "any", "--seed", 4, "--level", 3,
                "--type", "laceration", "--aspect", 4, "--instances", tmp_path / "i.png",
