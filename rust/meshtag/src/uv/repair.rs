@@ -72,7 +72,6 @@ fn unfold_uv(
     flipped: u32,
 ) -> UvRepair {
     let n = uv.len();
-    let flipped_faces = |uv: &[DVec2]| faces.iter().filter(|p| folds(uv, p)).count();
     let mut report = UvRepair { flipped, ..Default::default() };
     // Neighbours by polygon edges.
     let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
@@ -168,14 +167,16 @@ fn unfold_uv(
             relax(uv, &active, LOCAL_SWEEPS, rim_corners);
             active.clear();
             in_active.fill(false);
+            let mut folded = 0;
             for p in faces.iter().filter(|p| folds(uv, p)) {
+                folded += 1;
                 for &v in p {
                     if in_free[v as usize] && !std::mem::replace(&mut in_active[v as usize], true) {
                         active.push(v);
                     }
                 }
             }
-            if active.is_empty() && flipped_faces(uv) == 0 {
+            if folded == 0 {
                 return Ok(free.len());
             }
             let mut next = 0;
@@ -285,8 +286,7 @@ fn reembed_patches(
     let n = uv.len();
     let Some(loop_) = boundary_loop(faces, edges, n) else { return false };
     let given = uv.to_vec();
-    let uniform: Vec<Vec<(u32, f64)>> =
-        neighbours.iter().map(|list| list.iter().map(|&w| (w, 1.0)).collect()).collect();
+    let uniform = uniform_weights(neighbours);
     let mut rings = PATCH_RINGS;
     loop {
         let mut in_patch = vec![false; n];
@@ -310,14 +310,13 @@ fn reembed_patches(
             }
             from = to;
         }
+        uv.copy_from_slice(&given);
         if patch.len() * PATCH_SHARE > n {
-            uv.copy_from_slice(&given);
             return false;
         }
-        uv.copy_from_slice(&given);
         // Runs of the rim inside a patch, between held rim vertices a and b: an arc from a to
-        // b, by arc length in space (as `loop_parameters`), its sagitta a tenth of the chord, outwards (the region is
-        // on the loop's left).
+        // b, by [`arc_parameters`] in space, its sagitta a tenth of the chord, outwards (the
+        // region is on the loop's left).
         let k = loop_.len();
         let Some(start) = (0..k).find(|&i| !in_patch[loop_[i] as usize]) else {
             return false; // the whole rim in a patch: that is the whole region's re-embedding
@@ -332,16 +331,10 @@ fn reembed_patches(
                 }
                 let at = |j: usize| positions[loop_[j % k] as usize];
                 let lengths: Vec<f64> = (a..b).map(|j| at(j).distance(at(j + 1))).collect();
-                let total: f64 = lengths.iter().sum();
                 let (ua, ub) = (uv[loop_[a % k] as usize], uv[loop_[b % k] as usize]);
                 let chord = ub - ua;
                 let outward = DVec2::new(chord.y, -chord.x) * 0.1;
-                let mut walked = 0.0;
-                for j in a + 1..b {
-                    walked += lengths[j - a - 1];
-                    // mostly arc length, partly uniform: coincident vertices stay apart
-                    let uniform = (j - a) as f64 / (b - a) as f64;
-                    let t = if total > 0.0 { 0.9 * walked / total + 0.1 * uniform } else { uniform };
+                for (j, t) in (a + 1..b).zip(&arc_parameters(&lengths)[1..]) {
                     uv[loop_[j % k] as usize] = ua + t * chord + 4.0 * t * (1.0 - t) * outward;
                 }
                 i = b;
@@ -358,23 +351,36 @@ fn reembed_patches(
     }
 }
 
-/// Parameters in [0, 1) along a boundary loop: mostly 3-D arc length, partly uniform, so they
-/// increase strictly even across coincident vertices.
+/// Parameters in [0, 1) along a boundary loop: [`arc_parameters`] of its edges.
 fn loop_parameters(loop_: &[u32], positions: &[DVec3]) -> Vec<f64> {
     let k = loop_.len();
     let lengths: Vec<f64> = (0..k)
         .map(|i| positions[loop_[i] as usize].distance(positions[loop_[(i + 1) % k] as usize]))
         .collect();
+    let mut t = arc_parameters(&lengths);
+    t.truncate(k);
+    t
+}
+
+/// Parameters in [0, 1] of the `m + 1` ends of a chain of `m` segments of `lengths`: mostly
+/// arc length, partly uniform, so they increase strictly even across coincident vertices.
+fn arc_parameters(lengths: &[f64]) -> Vec<f64> {
+    let m = lengths.len();
     let total: f64 = lengths.iter().sum();
     let mut at = 0.0;
-    (0..k)
+    (0..=m)
         .map(|i| {
-            let uniform = i as f64 / k as f64;
+            let uniform = i as f64 / m as f64;
             let t = if total > 0.0 { 0.9 * at / total + 0.1 * uniform } else { uniform };
-            at += lengths[i];
+            at += lengths.get(i).copied().unwrap_or(0.0);
             t
         })
         .collect()
+}
+
+/// Tutte's uniform weights: `(neighbour, 1)` for every vertex's neighbours.
+fn uniform_weights(neighbours: &[Vec<u32>]) -> Vec<Vec<(u32, f64)>> {
+    neighbours.iter().map(|list| list.iter().map(|&w| (w, 1.0)).collect()).collect()
 }
 
 /// Floater's mean-value embedding of a disk: boundary on the squircle `x^4 + y^4 = 1` scaled
@@ -596,8 +602,7 @@ fn tutte_on_circle(
         let a = std::f64::consts::TAU * t;
         uv[v as usize] = DVec2::new(0.5 + 0.5 * a.cos(), 0.5 + 0.5 * a.sin());
     }
-    let uniform: Vec<Vec<(u32, f64)>> =
-        neighbours.iter().map(|list| list.iter().map(|&w| (w, 1.0)).collect()).collect();
+    let uniform = uniform_weights(neighbours);
     harmonic_interior(uv, boundary, |v| &uniform[v], true)
 }
 
