@@ -104,6 +104,7 @@ impl<'a> Leveling<'a> {
         let uv = &self.chart.uv;
         self.open.retain(|&lv| !prev.contains(uv[lv.idx()], tol));
         let mut outer = candidates(&prev, &self.vectors, self.tol);
+        let margin = SETTLE_MARGIN * self.vectors.iter().map(|v| v.length()).fold(0.0, f64::max);
         for _ in 0..=EMPTY_LEVEL_RETRIES {
             let radius = self.vectors.map(|v| v.length() * SNAP_FRACTION);
             self.grow_to_cover(&outer, radius.iter().copied().fold(0.0, f64::max), 0.0, mt);
@@ -119,7 +120,6 @@ impl<'a> Leveling<'a> {
             // The patch covers the box and a level step round it, so that the chart's
             // distances to the level's vertices are settled by every path through the faces
             // round it (the next level would grow them; the last level needs them too).
-            let margin = SETTLE_MARGIN * self.vectors.iter().map(|v| v.length()).fold(0.0, f64::max);
             self.grow_to_cover(&quad, 0.0, margin, mt);
             let ring = Ring { inner: prev, outer: quad, tol: self.tol };
             let faces = mt.tag_level(self, i, &ring);
