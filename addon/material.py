@@ -225,6 +225,7 @@ def look(
 ) -> dict:
     """Every ``p_*`` value of the material for these settings (name -> float or RGBA)."""
     t = TYPES.get(wound_type, TYPES["laceration"])
+    scar = SCARS.get(wound_type, SCARS["laceration"])
     a = AGE_LOOK.get(age, AGE_LOOK["fresh"])
     tone = SKIN_TONES.get(skin_tone, SKIN_TONES["material"])[2]
     bruise = HALO_BRUISE.get(wound_type, 0.0)
@@ -235,7 +236,7 @@ def look(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
     )
     length, width = shape.OUTLINES.get(wound_type, shape.OUTLINES["laceration"])[:2]
-    scar_width = width * (1.0 - SCARS.get(wound_type, SCARS["laceration"])["thin"] * a["scar"])
+    scar_width = width * (1.0 - scar["thin"] * a["scar"])
     rgba = lambda c: (*c[:3], 1.0)  # noqa: E731
     return {
         "p_dermis": rgba(t["dermis"]),
@@ -282,11 +283,7 @@ def look(
         "p_soft": 0.06 + 0.16 * a["scar"],
         "p_scar_lines": a["scar"] * (0.7 if wound_type == "laceration" else 0.0),
         # the type's scar (``SCARS``): set by the type alone, shown by ``p_scar``
-        **{
-            f"p_scar_{k}": v
-            for k, v in SCARS.get(wound_type, SCARS["laceration"]).items()
-            if k != "thin"
-        },  # fmt: skip
+        **{f"p_scar_{k}": v for k, v in scar.items() if k != "thin"},
         "p_strip": t["scratch"] * a["crust"],
         "p_amp": 2.0 * shape.OUTLINES[wound_type][2],
         "p_halo_len": length + grow,
