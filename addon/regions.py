@@ -500,26 +500,26 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
     return np.bincount(parent, minlength=n)[parent]
 
 
-def _grown(n: int, pairs: np.ndarray, length: np.ndarray, cost: np.ndarray,
-           labels: np.ndarray, core_cm: float, seeds: np.ndarray) -> np.ndarray:  # fmt: skip
+def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, core_cm: float,
+           seeds: np.ndarray) -> np.ndarray:  # fmt: skip
     """``labels`` re-grown over the faces from their cores: the ``seeds`` faces at least
     ``core_cm`` (or half their label's own inner depth, for a small one) from a face of
-    another label, by ``length`` on the surface; every face reached takes the label of the
-    core nearest by ``cost`` (-2 where none reaches)."""
+    another label, by length on the surface (the ``_graph`` ``by_length``); every face reached
+    takes the label of the core nearest by cost (``by_cost``; -2 where none reaches)."""
     a, b = pairs[:, 0], pairs[:, 1]
     border = np.zeros(n, bool)
     differ = labels[a] != labels[b]
     border[a[differ]] = border[b[differ]] = True
     # followed only to twice core_cm, as far as the core's test below looks: a face further
     # from every border is a core face whatever its label's depth (so is a piece with none)
-    inner, _ = _grow(_graph(n, pairs, length), border, labels, limit=2.0 * core_cm)
+    inner, _ = _grow(by_length, border, labels, limit=2.0 * core_cm)
     inner[~np.isfinite(inner)] = 2.0 * core_cm
     deepest = np.zeros(int(labels.max(initial=0)) + 2)
     np.maximum.at(deepest, labels + 1, inner)
     core = (inner >= np.minimum(core_cm, 0.5 * deepest[labels + 1])) & seeds
     outside = np.zeros(n, bool)  # core faces with a face outside the cores beside them
     outside[a[~core[b]]] = outside[b[~core[a]]] = True
-    _, grown = _grow(_graph(n, pairs, cost), core, labels, fronts=core & outside)
+    _, grown = _grow(by_cost, core, labels, fronts=core & outside)
     return grown
 
 
@@ -554,9 +554,11 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     piece = _components(n, pairs)
     whole = piece >= MIN_PIECE * n
     labels = np.where(whole, labels, -1)
-    split = _grown(n, pairs, length, cost, labels, CORE_CM, whole)
+    # both growths search the same two graphs: built once
+    by_length, by_cost = _graph(n, pairs, length), _graph(n, pairs, cost)
+    split = _grown(n, pairs, by_length, by_cost, labels, CORE_CM, whole)
     skin_side = np.where(split == -2, labels, split) >= 0
-    grown = _grown(n, pairs, length, cost, labels, REGION_CORE_CM, whole & (labels >= 0))
+    grown = _grown(n, pairs, by_length, by_cost, labels, REGION_CORE_CM, whole & (labels >= 0))
     skin_side &= whole & (grown >= 0)
     if frame.slit is not None and len(frame.slit) == n:
         skin_side &= ~frame.slit
