@@ -464,8 +464,9 @@ fn conformal_polish(
         area: f64,
         h: [DVec2; 3],
     }
+    // Only triangles with a movable corner are ever evaluated: the others are not built.
     let mut tris: Vec<Tri> = Vec::new();
-    for p in faces {
+    for p in faces.iter().filter(|p| p.iter().any(|&v| movable[v as usize])) {
         for k in 1..p.len() - 1 {
             let c = [p[0], p[k], p[k + 1]];
             let e = positions[c[1] as usize] - positions[c[0] as usize];
