@@ -308,16 +308,7 @@ def evaluate(name, arrays, seeds: int, rng: np.random.Generator, path_angles: in
             len(P) + 1,
         )
         path = dijkstra(g, indices=src)
-        keep = np.ones(len(tris), bool)
-        keep[tris_of(level0_faces)] = False
-        rim = []
-        for f in level0_faces:
-            vs = face_vertices(f)
-            rim += [(vs[k], vs[(k + 1) % len(vs)]) for k in range(len(vs))]
-        rim_set = set(rim)
-        fan = [(a, b, src) for a, b in rim if (b, a) not in rim_set]
-        T2 = np.concatenate([tris[keep], np.asarray(fan, dtype=np.int64)])
-        P2 = np.vstack([P, c])
+        P2, T2, _ = exact.with_centre(P, tris, c, tris_of(level0_faces))
         targets = np.unique(np.concatenate([np.asarray(t.vertices) for t in tags.values()]))
         # A few vertices beyond level 1 in both regions for the exact (MMP path) angle.
         both = set.intersection(
