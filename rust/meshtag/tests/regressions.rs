@@ -5,6 +5,19 @@ mod common;
 use common::{Rng, delaunay};
 use meshtag::{ChartKind, Mode, Shape, Step, TagOptions};
 
+/// The options both level-one order cases were found with: robust, exp chart, the seed quad's
+/// shape and spacing.
+fn seed_quad_options() -> TagOptions {
+    TagOptions {
+        mode: Mode::Robust,
+        chart: ChartKind::Exp,
+        shape: Shape::Seed,
+        aspect: 0.4,
+        angle: 0.0,
+        step: Step::Seed,
+    }
+}
+
 /// A Delaunay mesh where level 1 of a thin seed quad stepped back by 159 degrees.
 #[test]
 fn delaunay_thin_seed_level_one_is_ordered() {
@@ -13,15 +26,7 @@ fn delaunay_thin_seed_level_one_is_ordered() {
     let topo = mesh.topology();
     // The fourth draw of `properties.rs::check_tags` for this proptest seed.
     let face = (0..4).map(|_| rng.below(topo.num_faces()) as u32).find(|&f| f == 894).expect("drawn");
-    let opts = TagOptions {
-        mode: Mode::Robust,
-        chart: ChartKind::Exp,
-        shape: Shape::Seed,
-        aspect: 0.4,
-        angle: 0.0,
-        step: Step::Seed,
-    };
-    let tag = topo.tag(face, 1, &opts).unwrap();
+    let tag = topo.tag(face, 1, &seed_quad_options()).unwrap();
     for l in 0..=tag.levels_reached {
         let angles: Vec<i32> = tag
             .level(l)
@@ -53,15 +58,7 @@ fn several_components_level_one_is_ordered() {
     mesh.append(&delaunay(80, 4.0, &mut rng));
     let topo = mesh.topology();
     let face = (0..6).map(|_| rng.below(topo.num_faces()) as u32).find(|&f| f == 452).expect("drawn");
-    let opts = TagOptions {
-        mode: Mode::Robust,
-        chart: ChartKind::Exp,
-        shape: Shape::Seed,
-        aspect: 0.4,
-        angle: 0.0,
-        step: Step::Seed,
-    };
-    let tag = topo.tag(face, 1, &opts).unwrap();
+    let tag = topo.tag(face, 1, &seed_quad_options()).unwrap();
     for l in 0..=tag.levels_reached {
         let c: Vec<(i32, f32, f32)> = tag
             .level(l)
