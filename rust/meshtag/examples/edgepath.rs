@@ -1,8 +1,9 @@
 //! The chart's radius against the edge-path (Dijkstra) distance from the seed centre:
-//! `cargo run --release -p meshtag --example edgepath -- MESH [SEED FACES...]`.
+//! `cargo run --release -p meshtag --example edgepath -- MESH [SEED FACES... | spread N]`.
 //!
 //! MESH is `hard N` / `hardface N` (a 12k-face hard scan of seed N, 10 spread seed faces) or the
-//! name of an optional test mesh (`MESHTAG_MESHES`; 10 spread seed faces unless given). Per
+//! name of an optional test mesh (`MESHTAG_MESHES`; 10 spread seed faces unless given, or N
+//! with `spread N`). The paths start at the seed centre, joined to level 0's corners. Per
 //! level-8 tag (default options) it prints the largest chart radius / edge-path distance over
 //! the region's vertices, and how many exceed 1.02, with the paths through the whole mesh and
 //! through the tag's patch only (a geodesic is never longer than an edge path; where the first
@@ -64,22 +65,24 @@ fn main() {
     } else {
         let m = common::TEST_MESHES.iter().find(|m| m.name == args[0]).unwrap().load().unwrap();
         let t = m.topology();
-        let seeds = if args.len() > 1 {
-            args[1..].iter().map(|a| a.parse().unwrap()).collect()
-        } else {
-            (0..10u32).map(|k| (k * 7919 + 13) % t.num_faces() as u32).collect()
+        let spread = |n: u32| (0..n).map(|k| (k * 7919 + 13) % t.num_faces() as u32).collect();
+        let seeds = match args.get(1).map(String::as_str) {
+            None => spread(10),
+            Some("spread") => spread(args[2].parse().unwrap()),
+            Some(_) => args[1..].iter().map(|a| a.parse().unwrap()).collect(),
         };
         (t, seeds)
     };
+    let (mut tags_over, mut worst) = (0, (0.0f64, 0u32));
     for seed in seeds {
         let tag = topo.tag(seed, 8, &TagOptions::default()).unwrap();
-        let sv = topo.face(seed);
+        let mut level0: Vec<u32> = tag.level(0).iter().flat_map(|&f| topo.face(f).to_vec()).collect();
+        level0.sort_unstable();
+        level0.dedup();
         let src: Vec<(u32, f64)> =
-            sv.iter().map(|&v| (v, topo.position(v).distance(tag.seed_center))).collect();
+            level0.iter().map(|&v| (v, topo.position(v).distance(tag.seed_center))).collect();
         let whole = dijkstra(&topo, &src, &|_| true);
-        let sup = tag.support(&topo);
         let inpatch: std::collections::HashSet<u32> = tag.patch_faces.iter().copied().collect();
-        let _ = sup;
         let patch = dijkstra(&topo, &src, &|f| inpatch.contains(&f));
         let (mut worst_w, mut worst_p, mut over_w, mut over_p) = (0.0f64, 0.0f64, 0, 0);
         for (k, &v) in tag.vertices.iter().enumerate() {
@@ -94,5 +97,13 @@ fn main() {
             "seed {seed}: {} verts, radius/whole-mesh path max {worst_w:.3} ({over_w} > 1.02), radius/patch path max {worst_p:.3} ({over_p} > 1.02)",
             tag.vertices.len()
         );
+        tags_over += usize::from(over_w > 0);
+        if worst_w > worst.0 {
+            worst = (worst_w, seed);
+        }
     }
+    println!(
+        "tags with a vertex above 1.02 over the whole mesh: {tags_over}; largest {:.3} (seed {})",
+        worst.0, worst.1
+    );
 }

@@ -16,9 +16,9 @@ use crate::{Anchor, ChartKind, Shape, Step, TagOptions, Topology};
 /// (the longest anchor vector). Without it, the chart's radius of a vertex near the last
 /// level's rim could exceed its edge-path distance in the whole mesh (the shortest path leaves
 /// the patch): up to 1.089x on the 12k hard scans and 1.085x on cheburashka. With one step it
-/// is at most 1.001x on the hard scans and the shared meshes but homer, where a few paths
-/// still leave the patch (1.030x, docs/evaluation.md), for 10 % more instructions per level-8
-/// tag.
+/// is 1.000x on the hard scans, but a few tags on homer and cheburashka keep paths that leave
+/// the patch (up to 1.065x over 150 seed faces, docs/evaluation.md), for 10 % more
+/// instructions per level-8 tag.
 const SETTLE_MARGIN: f64 = 1.0;
 
 /// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
