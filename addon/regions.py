@@ -62,8 +62,9 @@ REGIONS = list(skin.REGIONS)
 # nose tip), anchored on the landmarks found on the midline profile (``find_landmarks``) and
 # the eye's centre; set against the generated head's truth (``bench/bench_regions.py``).
 BORDERS_CM = {
-    # the forehead lies above the brows: y = peak - bend (x - eye x)^2, highest over the eye
-    "brow": (5.4, 0.28),
+    # the forehead lies above the brow's lower edge (the eyebrow is forehead, the skin under it
+    # upper eyelid): y = peak - bend (x - eye x)^2, highest over the eye
+    "brow": (4.8, 0.28),
     # forehead / temple, the temporal line: x = a + b (y - eye y) + c (y - eye y)^2
     "temporal": (4.2, 0.06, -0.02),
     # temple / cheek, the zygomatic arch from the eye's outer corner back to the ear's top:
@@ -134,7 +135,8 @@ CORE_CM = 1.0
 REGION_CORE_CM = 0.2
 CREASE_CM_PER_RADIAN = 0.0
 EYE_CM = (2.82, 3.02)
-EYE_RADII_CM = (1.85, 1.15, 1.0)
+EYE_RADII_CM = (1.85, 1.15, 1.0)  # across, above (unused: the upper lid reaches the brow), below
+EYELID_POWER = 4.0
 # The nose narrows towards its root: its half width is NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y.
 NOSE_WIDTH_CM = (1.76, 0.24)
 
@@ -371,6 +373,19 @@ def _brow(x, eye_x):
     return peak - bend * (x - eye_x) ** 2
 
 
+def in_eyelid(x, y) -> np.ndarray:
+    """The eyelid in template cm: under the eye's centre an ellipse (``EYE_RADII_CM`` across
+    and below); above it, within the same width, the upper lid's skin up to the brow's lower
+    edge (``BORDERS_CM["brow"]``), ``|dx / rx|^EYELID_POWER + (dy / (brow - eye y))^2 < 1``."""
+    ex, ey = EYE_CM
+    rx, _, under = EYE_RADII_CM
+    dx = np.abs(x - ex) / rx
+    lower = (y <= ey) & (dx**2 + ((y - ey) / under) ** 2 < 1.0)
+    reach = np.maximum(_brow(x, ex) - ey, 1e-6)
+    upper = (y > ey) & (dx**EYELID_POWER + ((y - ey) / reach) ** 2 < 1.0)
+    return lower | upper
+
+
 def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     """Per face the index into ``REGIONS`` of its region, or -1 (not facial skin): inside the
     face's outline, each region bounded by the smooth curves of ``BORDERS_CM`` through the
@@ -408,10 +423,9 @@ def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     below = y < mark["labiomental"]
     r[below & (x < a + b * (mark["labiomental"] - y))] = REGIONS.index("chin")
     r[below & (x >= a + b * (mark["labiomental"] - y))] = REGIONS.index("jaw")
-    # the eyelid: an ellipse round the eye
-    rx, above, under = EYE_RADII_CM
-    ry = np.where(y > ey, above, under)
-    r[((x - ex) / rx) ** 2 + ((y - ey) / ry) ** 2 < 1.0] = REGIONS.index("eyelid")
+    # the eyelid: under the eye half an ellipse; above it the upper lid's skin up to the brow
+    # (a superellipse, ``EYELID_POWER`` across, reaching the brow's lower edge over the eye)
+    r[in_eyelid(x, y)] = REGIONS.index("eyelid")
     # the nose: from under its tip to its root, narrowing upwards
     nose = (y >= mark["subnasale"] + 0.1) & (y < mark["nasion"])
     r[nose & (x < NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y)] = REGIONS.index("nose")

@@ -611,15 +611,20 @@ def face_labels(c, n):
     nose_w = 0.0085 + 0.24 * np.clip(0.125 - z, 0.0, None)
     in_nose = (ax < nose_w) & (z > 0.064) & (z < 0.127) & (y < -0.086)
     tip = _len(x, y + 0.116, (z - 0.077) * 1.1) < 0.0125
-    eye_dx = (ax - ex) / 0.021
-    eye_dz = (z - ez) / np.where(z > ez, 0.0145, 0.0115)
-    in_eyelid = (eye_dx**2 + eye_dz**2 < 1.0) & ~in_nose
+    # the eyelid: under the eye half an ellipse; above it the upper lid's skin up to the
+    # eyebrow's lower edge (a superellipse across); the eyebrow and above it is forehead
+    _, zb, half = brow_arc(np.clip(ax, 0.011, 0.054))
+    brow_low = zb - half
+    eye_dx = np.abs(ax - ex) / 0.021
+    lower_lid = (z <= ez) & (eye_dx**2 + ((z - ez) / 0.0115) ** 2 < 1.0)
+    upper_lid = (z > ez) & (eye_dx**4 + ((z - ez) / (brow_low - ez)) ** 2 < 1.0)
+    in_eyelid = (lower_lid | upper_lid) & ~in_nose
     brow_top = 0.141
     # nasolabial fold: from beside the ala to past the mouth corner
     fold_x = 0.021 + 0.33 * np.clip(0.072 - z, 0.0, None)
     lips_x = fold_x
     r = np.full(F, R["cheek"], dtype=np.int32)
-    r[(z > brow_top) | ((z > 0.128) & (ax < 0.02))] = R["forehead"]
+    r[(z > brow_top) | ((z > brow_low) & (ax < 0.054))] = R["forehead"]
     temple = (ax > 0.047) & (z > 0.104) & ~in_eyelid
     r[temple & (z > brow_top - 0.01)] = R["temple"]
     r[(ax > 0.054) & (z > 0.104)] = R["temple"]
@@ -638,6 +643,15 @@ def face_labels(c, n):
     r[(z < lower_sulcus) & (ax >= chin_x)] = R["jaw"]
     region[facial] = r[facial]
     return region, part
+
+
+def brow_arc(ax):
+    """The eyebrow over the eye at ``|x|`` = ax: (t, its middle's z, its half height), t from 0
+    at its medial end (|x| 11 mm) to 1 at its lateral end (|x| 54 mm)."""
+    t = (ax - 0.011) / 0.043
+    zb = 0.1355 + 0.005 * np.sin(np.pi * np.clip(t, 0.0, 1.0)) - 0.004 * t
+    half = 0.0055 - 0.003 * np.clip(t, 0.0, 1.0)
+    return t, zb, half
 
 
 def vertex_colours(pos, quads, part):
@@ -661,9 +675,7 @@ def vertex_colours(pos, quads, part):
     w *= smoothstep(0.06, 0.1, z)  # the neck and behind the ears' lobes stay bare
     col = mix(col, HAIR_RGB, 0.85 * w)
     # eyebrows: an arc above each eye, thick medially, thin laterally, broken into strands
-    t = (ax - 0.011) / 0.043
-    zb = 0.1355 + 0.005 * np.sin(np.pi * np.clip(t, 0.0, 1.0)) - 0.004 * t
-    half = 0.0055 - 0.003 * np.clip(t, 0.0, 1.0)
+    t, zb, half = brow_arc(ax)
     brow = 1.0 - smoothstep(0.55 * half, half, np.abs(z - zb))
     brow *= smoothstep(0.0, 0.12, t) * (1.0 - smoothstep(0.85, 1.0, t)) * (y < -0.05)
     strands = 0.5 + 0.5 * np.sin(2600.0 * (x + 0.35 * z)) * np.sin(1900.0 * z + 700.0 * ax)

@@ -13,6 +13,18 @@ regions, skin = bpy_free("regions", "skin")
 meshtag = pytest.importorskip("meshtag")
 
 
+def _generator():
+    """``blend_fixtures/make_head.py`` (bpy-free): the generated head's own parameters."""
+    import importlib.util
+
+    from conftest import FIXTURES
+
+    spec = importlib.util.spec_from_file_location("make_head", FIXTURES / "make_head.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def triangles(positions, corners):
     t = positions[np.asarray(corners, np.int64).reshape(-1, 3)]
     cross = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
@@ -488,3 +500,26 @@ def test_random_wounds_on_a_mesh_with_no_face_fail_saying_what_to_do(addon, tmp_
     assert not (tmp_path / "m.json").exists()
     proc = run("--input", SUZANNE, "--random", 1, "--regions", "any", "--meta", tmp_path / "m.json")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_skin_between_the_eye_and_the_brow_is_upper_eyelid(head, head_pairs):
+    """Between the upper lid's ellipse and the eyebrow's lower edge (the generator's own eye
+    and brow, ``make_head.EYE_CENTRE`` and ``brow_arc``), over the eye, neither the truth nor
+    the regions found call the skin cheek: it is the upper eyelid (skin-layers.md's thinnest
+    skin); the eyebrow itself and what lies above it is forehead."""
+    gen = _generator()
+    centres, normals, areas, truth, _ = head
+    found, _ = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    ax, y, z = np.abs(centres[:, 0]), centres[:, 1], centres[:, 2]
+    ex, _, ez = gen.EYE_CENTRE
+    _, zb, half = gen.brow_arc(ax)
+    over = (np.abs(ax - ex) < 0.01) & (y < -0.05) & (truth >= 0)  # the truth's skin over the eye
+    band = over & (z > ez + 0.0155) & (z < zb - half - 0.001)
+    brow = over & (np.abs(z - zb) < 0.5 * half)
+    assert band.sum() > 10 and brow.sum() > 10
+    eyelid, cheek = regions.REGIONS.index("eyelid"), regions.REGIONS.index("cheek")
+    forehead = regions.REGIONS.index("forehead")
+    for labels in (truth, found):
+        assert not (labels[band] == cheek).any()
+        assert (labels[band] == eyelid).mean() > 0.7
+        assert (labels[brow] == forehead).mean() > 0.7
