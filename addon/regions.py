@@ -74,7 +74,7 @@ BORDERS_CM = {
     # x = a + b d + c d^2, d = how far under the subnasale
     "fold": (1.95, 0.44, -0.04),
     # chin / jaw beside it: x = a + b (how far under the labiomental groove)
-    "chin": (2.25, -0.135),
+    "chin": (2.1, -0.135),
     # cheek / jaw, from the mouth's corner back along the mandible: y = stomion + a + b (-z - c)
     "jaw": (-0.65, 0.137, 2.65),
     # the lips' borders from the landmarks: the top under the subnasale, the lips' meeting at
@@ -91,6 +91,9 @@ LANDMARK_MIN_DIP_CM = 0.05  # how far behind the line across its window a dip mu
 # The mouth's slit, not skin: within MOUTH_SLIT_CM[0] of the lips' meeting, inside the fold,
 # faces whose normal is further than MOUTH_SLIT_CM[1] (cosine) along up or down.
 MOUTH_SLIT_CM = (0.3, 0.7)
+# The mouth's corners (``mouth_corner_cm``): the generated head's, 2.2 cm from the midline;
+# a slit of at least 10 faces that reaches further moves them out, at most 1.3 times as far.
+MOUTH_CORNER_CM = (2.2, 10, (1.0, 1.3))
 PROFILE_HALF_CM = 0.5
 PROFILE_STEP_CM = 0.2
 # The face's profile: (|x|, y, z) in template cm, z the frontmost surface within PROFILE_RADIUS_CM
@@ -163,6 +166,7 @@ class Frame:
     # heights of the midline profile's landmarks in template cm (``find_landmarks``)
     landmarks: dict | None = None
     slit: np.ndarray | None = None  # per face: the mouth's slit (``mouth_slit``)
+    mouth_corner: float | None = None  # the corners' |x|, template cm (``mouth_corner_cm``)
 
     def cm_per_unit(self) -> np.ndarray:
         if self.scale is None:
@@ -183,6 +187,8 @@ class Frame:
                 "forward": r(self.forward), "depth": round(float(self.depth), 6),
                 "found": self.found, "profile_cm": round(float(self.profile_cm), 3),
                 "cm_per_unit": r(self.cm_per_unit()),
+                "mouth_corner_cm": None if self.mouth_corner is None
+                else round(float(self.mouth_corner), 3),
                 "landmarks_cm": {k: round(float(v), 3)
                                  for k, v in (self.landmarks or {}).items()}}  # fmt: skip
 
@@ -418,11 +424,19 @@ def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     inside_fold = x < a + b * d + c * d * d
     under_nose = inside_fold & (y < mark["subnasale"])
     r[under_nose & (y >= mark["stomion"])] = REGIONS.index("upper_lip")
-    r[under_nose & (y < mark["stomion"]) & (y >= mark["labiomental"])] = REGIONS.index("lower_lip")
+    # the lower lip: half an ellipse under the lips' meeting, as wide as the mouth's corners
+    # (``mouth_corner_cm``), as deep as the labiomental groove; the chin under and beside it
+    frame.slit = mouth_slit(normals, frame, y, mark["stomion"], inside_fold)
+    frame.mouth_corner = mouth_corner_cm(x, frame.slit)
+    drop = (mark["stomion"] - y) / max(mark["stomion"] - mark["labiomental"], 1e-6)
+    under_mouth = inside_fold & (y < mark["stomion"])
+    lower = under_mouth & ((x / frame.mouth_corner) ** 2 + drop**2 < 1.0)
+    r[lower] = REGIONS.index("lower_lip")
     a, b = BORDERS_CM["chin"]
-    below = y < mark["labiomental"]
-    r[below & (x < a + b * (mark["labiomental"] - y))] = REGIONS.index("chin")
-    r[below & (x >= a + b * (mark["labiomental"] - y))] = REGIONS.index("jaw")
+    beside = (y < mark["stomion"]) & ~lower
+    chin_side = x < a + b * (mark["labiomental"] - y)
+    r[beside & chin_side] = REGIONS.index("chin")
+    r[beside & ~chin_side & (y < mark["labiomental"])] = REGIONS.index("jaw")
     # the eyelid: under the eye half an ellipse; above it the upper lid's skin up to the brow
     # (a superellipse, ``EYELID_POWER`` across, reaching the brow's lower edge over the eye)
     r[in_eyelid(x, y)] = REGIONS.index("eyelid")
@@ -431,9 +445,20 @@ def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     r[nose & (x < NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y)] = REGIONS.index("nose")
     tip = np.sqrt(x * x + y * y + z * z) < NOSE_TIP_CM
     r[tip & (facing > 0.0)] = REGIONS.index("nose_tip")
-    frame.slit = mouth_slit(normals, frame, y, mark["stomion"], inside_fold)
     front &= ~frame.slit
     return np.where(front, r, -1).astype(np.int32)
+
+
+def mouth_corner_cm(x, slit) -> float:
+    """How far the mouth's corners lie from the midline (template cm): the lateral extent of
+    the mouth's slit (its faces' 98th percentile |x|) where it has ``MOUTH_CORNER_CM[1]`` faces
+    or more, within ``MOUTH_CORNER_CM[2]`` of the generated head's ``MOUTH_CORNER_CM[0]``
+    (which a mouth with a shallower slit keeps)."""
+    at, count, limits = MOUTH_CORNER_CM
+    if slit is None or int(np.sum(slit)) < count:
+        return at
+    reach = float(np.percentile(np.asarray(x)[slit], 98))
+    return float(np.clip(reach, at * limits[0], at * limits[1])) if reach > at else at
 
 
 def mouth_slit(normals, frame: Frame, y, stomion: float, inside_fold) -> np.ndarray:

@@ -65,6 +65,7 @@ BROW_RGB = (0.07, 0.045, 0.03)
 HAIR_RGB = (0.16, 0.11, 0.08)  # a close-cropped scalp
 FLUSH_RGB = (0.62, 0.26, 0.2)
 MOUTH = (0.0, -0.106, MOUTH_Z)  # centre of the mouth line's slit
+MOUTH_SLIT_RADII = (0.024, 0.014, 0.0018)  # its half width (the mouth's corners), depth, height
 
 
 class Head(NamedTuple):
@@ -240,7 +241,7 @@ def head_sdf(x, y, z):
     d = smin(d, ellipsoid(x, y, z, *LOWER_VERMILION), 0.006)
     d = smax(d, -sphere(ax, y, z, (0.0245, -0.09, MOUTH_Z), 0.0028), 0.004)  # the corners
     d = smax(d, -capsule(x, y, z, (0.0, -0.1075, 0.0655), (0.0, -0.1085, 0.0565), 0.0022), 0.002)
-    d = smax(d, -ellipsoid(x, y, z, MOUTH, (0.024, 0.014, 0.0018)), 0.0008)
+    d = smax(d, -ellipsoid(x, y, z, MOUTH, MOUTH_SLIT_RADII), 0.0008)
     # ears
     d = smin(d, ear_sdf(ax, y, z), 0.004)
     # neck (the grid's bottom face cuts it)
@@ -634,13 +635,20 @@ def face_labels(c, n):
     r[in_nose & tip] = R["nose_tip"]
     below_nose = (z < 0.068) & (ax < lips_x)
     r[below_nose & (z >= MOUTH_Z)] = R["upper_lip"]
+    # the lower lip: half an ellipse under the mouth line, to the mouth's corners (the mouth
+    # slit's half width, 1 mm more) and down to the labiomental groove; the chin under and
+    # beside it, its sides narrowing to the menton
     lower_sulcus = 0.026
-    r[below_nose & (z < MOUTH_Z) & (z >= lower_sulcus)] = R["lower_lip"]
-    chin_x = 0.024
-    r[(z < lower_sulcus) & (ax < chin_x)] = R["chin"]
+    corner = MOUTH_SLIT_RADII[0] + 0.001
+    lower = (z < MOUTH_Z) & (
+        (ax / corner) ** 2 + ((MOUTH_Z - z) / (MOUTH_Z - lower_sulcus)) ** 2 < 1
+    )
+    r[lower] = R["lower_lip"]
+    chin_x = 0.024 + 0.15 * (z - lower_sulcus)
+    r[(z < MOUTH_Z) & ~lower & (ax < chin_x)] = R["chin"]
     jaw = (z < 0.047 + 0.2 * np.clip(y + 0.06, 0.0, None)) & ~(ax < lips_x) & (r == R["cheek"])
     r[jaw] = R["jaw"]
-    r[(z < lower_sulcus) & (ax >= chin_x)] = R["jaw"]
+    r[(z < lower_sulcus) & ~lower & (ax >= chin_x)] = R["jaw"]
     region[facial] = r[facial]
     return region, part
 
@@ -718,7 +726,7 @@ def make_head() -> Head:
     part[earm] = P["ear"]
     r_eye = _len(ax - EYE_CENTRE[0], y - EYE_CENTRE[1], z - EYE_CENTRE[2])
     part[r_eye < EYE_RADIUS] = P["eye_hidden"]
-    mouth = ellipsoid(cq[:, 0], y, z, MOUTH, (0.024, 0.014, 0.0018)) < 0.0008
+    mouth = ellipsoid(cq[:, 0], y, z, MOUTH, MOUTH_SLIT_RADII) < 0.0008
     mouth &= (np.abs(z - MOUTH_Z) < 0.0018) & (nq[:, 2] ** 2 > 0.25)
     part[mouth & (part == P["face"])] = P["mouth"]
     region[part != P["face"]] = -1

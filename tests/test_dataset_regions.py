@@ -258,8 +258,8 @@ def test_regions_on_the_generated_head_turned_and_scaled_match_its_truth(
 ):
     """No hint: the landmarks give the frame (the head is metres, +Z up, looking -Y, before
     it is turned); the regions grown on its surface match the head's own truth_region
-    (``bench/bench_regions.py``: 0.912 of the facial faces, 0.970 of the skin split, each
-    region's IoU 0.56 or more; 0.859, 0.969 and 0.52 with the template of boxes)."""
+    (``bench/bench_regions.py``: 0.901 of the facial faces, 0.969 of the skin split, each
+    region's IoU 0.55 or more)."""
     centres, normals, areas, truth, truth_skin = head
     rot = np.eye(3) if seed == 0 else rotation(seed)
     moved = centres @ rot.T * scale + np.array([0.4, 1.0, -2.0]) * scale
@@ -271,7 +271,7 @@ def test_regions_on_the_generated_head_turned_and_scaled_match_its_truth(
     tip = rot.T @ (frame.nose_tip / scale - np.array([0.4, 1.0, -2.0]))
     assert np.linalg.norm(tip - tip_truth) < 0.01, "the nose tip within 1 cm"
     face = truth >= 0
-    assert (found[face] == truth[face]).mean() > 0.905
+    assert (found[face] == truth[face]).mean() > 0.895
     assert ((found >= 0) == (truth_skin == 1)).mean() > 0.965
     for i, name in enumerate(regions.REGIONS):
         iou = ((found == i) & (truth == i)).sum() / ((found == i) | (truth == i)).sum()
@@ -434,8 +434,7 @@ def right_fraction(found, truth):
 @pytest.mark.parametrize("s", [(1.15, 1.0, 1.0), (1.0, 0.9, 1.1), (0.9, 1.1, 0.95)])
 def test_regions_on_a_stretched_head_turned_and_scaled(head, head_pairs, s):
     """The template scaled by the head's own width and height (``regions.head_proportions``):
-    0.910-0.915 right (``bench/bench_regions.py``; 0.857-0.863 with the template of boxes,
-    0.66-0.77 with the depth's scale alone)."""
+    0.901-0.904 right (``bench/bench_regions.py``)."""
     centres, normals, areas, truth, _ = stretched(head, s)
     rot, scale = rotation(int(s[0] * 100)), 25.0
     found, frame = regions.find_regions(centres @ rot.T * scale, normals @ rot.T,
@@ -444,7 +443,7 @@ def test_regions_on_a_stretched_head_turned_and_scaled(head, head_pairs, s):
     assert rot.T @ frame.forward @ [0, -1, 0] > 0.98
     got = right_fraction(found, truth)
     print(f"stretched {s}: {got:.3f} of the facial faces in their true region")
-    assert got > 0.905
+    assert got > 0.895
 
 
 @pytest.mark.parametrize("ratio", [0.3, 0.1])
@@ -462,7 +461,7 @@ def test_regions_on_a_decimated_copy_of_the_head(addon, ratio):
     assert rot.T @ frame.forward @ [0, -1, 0] > 0.98
     got = right_fraction(found, carried)
     print(f"decimated {ratio} ({n} faces): {got:.3f} of the facial faces in their true region")
-    assert got > 0.905  # bench/bench_regions.py: 0.910 and 0.911 (0.866 and 0.872 with boxes)
+    assert got > 0.895  # bench/bench_regions.py: 0.902 and 0.908
 
 
 # ----------------------------------------------------------------------------- the default
@@ -523,3 +522,25 @@ def test_the_skin_between_the_eye_and_the_brow_is_upper_eyelid(head, head_pairs)
         assert not (labels[band] == cheek).any()
         assert (labels[band] == eyelid).mean() > 0.7
         assert (labels[brow] == forehead).mean() > 0.7
+
+
+def test_the_lower_lip_stays_within_the_mouths_corners(head, head_pairs):
+    """The lower lip ends at the mouth's corners, on the generated head (the corners from the
+    generator's own mouth slit, ``make_head.MOUTH_SLIT_RADII``; truth and regions found) and on
+    the hard scans (the corners where the mouth's slit found on them ends), 3 mm of margin."""
+    gen = _generator()
+    centres, normals, areas, truth, _ = head
+    found, frame = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    lower = regions.REGIONS.index("lower_lip")
+    corner = np.array([[gen.MOUTH_SLIT_RADII[0], gen.MOUTH[1], gen.MOUTH_Z]])
+    corner_cm = frame.template_cm(corner)[0][0]
+    x = frame.template_cm(centres)[0]
+    assert x[truth == lower].max() < corner_cm + 0.15
+    assert x[found == lower].max() < corner_cm + 0.3
+    for seed in (0, 1, 2, 3, 5):
+        positions, _, corners = meshtag.hard_scan("head", seed=seed, faces=20000)
+        c, n, a = triangles(positions, corners)
+        found, frame = regions.find_regions(c, n, a, up=[0.0, 0.0, 1.0])
+        x = frame.template_cm(c)[0]
+        assert frame.slit.sum() >= 10, seed
+        assert x[found == lower].max() < x[frame.slit].max() + 0.3, seed
