@@ -32,8 +32,10 @@ Landmarks first, then a template in the head's own frame:
    cut bases).
 7. With the mesh's edges (``face_adjacency``), the regions are grown again on the surface
    (``grown_regions``): loose pieces (eyeballs, teeth) leave the skin, the skin / not-skin
-   border lies where the fronts grown from either side meet, and the regions' borders follow
-   the mesh's faces from cores that keep the curves nearly where they are.
+   border is the zero line of a smoothed field (how much nearer the skin's fronts are than
+   the others'), and the regions' borders follow the mesh's faces from cores that keep the
+   curves nearly where they are, their one-face teeth and islands cleaned
+   (``smoothed_borders``).
 
 The curves' constants are in cm for a head 20 cm deep from the nose tip to the back
 (``BORDERS_CM``, ``LANDMARKS_CM``, the eyelid's ellipse, the nose's taper, the outline); they
@@ -137,6 +139,8 @@ MIN_PIECE = 0.02
 CORE_CM = 1.0
 REGION_CORE_CM = 0.2
 CREASE_CM_PER_RADIAN = 0.0
+SMOOTH_PASSES = 4  # the borders' cleaning passes (``smoothed_borders``)
+SPLIT_SMOOTH_PASSES = 8  # the skin / not-skin field's smoothing passes (``_split_field``)
 EYE_CM = (2.82, 3.02)
 EYE_RADII_CM = (1.85, 1.15, 1.0)  # across, above (unused: the upper lid reaches the brow), below
 EYELID_POWER = 4.0
@@ -540,7 +544,7 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
 
 
 def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, core_cm: float,
-           seeds: np.ndarray) -> np.ndarray:  # fmt: skip
+           seeds: np.ndarray, split: bool = False) -> np.ndarray:  # fmt: skip
     """``labels`` re-grown over the faces from their cores: the ``seeds`` faces at least
     ``core_cm`` (or half their label's own inner depth, for a small one) from a face of
     another label, by length on the surface (the ``_graph`` ``by_length``); every face reached
@@ -556,10 +560,35 @@ def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, co
     deepest = np.zeros(int(labels.max(initial=0)) + 2)
     np.maximum.at(deepest, labels + 1, inner)
     core = (inner >= np.minimum(core_cm, 0.5 * deepest[labels + 1])) & seeds
+    if split:  # the skin side's cores against the others', each grown alone: a signed field
+        return _split_field(n, pairs, by_cost, core, labels)
     outside = np.zeros(n, bool)  # core faces with a face outside the cores beside them
     outside[a[~core[b]]] = outside[b[~core[a]]] = True
     _, grown = _grow(by_cost, core, labels, fronts=core & outside)
     return grown
+
+
+def _split_field(n: int, pairs: np.ndarray, by_cost, core: np.ndarray, labels: np.ndarray):
+    """Skin (1), not skin (0) or unreached (-2) per face: the sign of how much nearer (by cost
+    on the surface) the skin's cores are than the others', that field averaged over each
+    face and its edge neighbours ``SPLIT_SMOOTH_PASSES`` times. The border where the two
+    fronts meet, a zigzag of the graph's own steps where they meet at a slant, becomes the
+    zero line of a smooth field, decided on the faces' centres."""
+    skin = labels >= 0
+    near_skin, _ = _grow(by_cost, core & skin, labels)
+    near_other, _ = _grow(by_cost, core & ~skin, labels)
+    reached = np.isfinite(near_skin) | np.isfinite(near_other)
+    far = 4.0 * CORE_CM  # a face only one side reaches is that far on its side
+    field = np.clip(np.where(reached, np.minimum(near_other, 1e9) - np.minimum(near_skin, 1e9),
+                             0.0), -far, far)  # fmt: skip
+    a, b = pairs[:, 0], pairs[:, 1]
+    degree = np.bincount(np.concatenate([a, b]), minlength=n) + 1.0
+    for _ in range(SPLIT_SMOOTH_PASSES):
+        total = field.copy()
+        np.add.at(total, a, field[b])
+        np.add.at(total, b, field[a])
+        field = total / degree
+    return np.where(reached, (field > 0).astype(np.int64), -2)
 
 
 def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
@@ -569,13 +598,15 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
 
     1. Faces of a connected piece smaller than ``MIN_PIECE`` of the mesh (eyeballs, teeth,
        loose shells) are not facial skin.
-    2. The skin / not-skin split: each region's core and the not-skin's (the faces at least
-       ``CORE_CM`` from the template's borders, by distance on the surface) grown until the
-       fronts meet; skin is where a region's front arrives first.
+    2. The skin / not-skin split: the skin's cores and the not-skin's (the faces at least
+       ``CORE_CM`` from the template's borders, by distance on the surface) each grown over
+       the surface; skin is where the skin's are nearer, that difference smoothed over the
+       faces' neighbours first (``_split_field``).
     3. The regions on that skin: each region's core, the faces at least ``REGION_CORE_CM``
        from its template border (the smooth curves of ``BORDERS_CM``, kept nearly as they
        are), grown over the skin. The metric charges ``CREASE_CM_PER_RADIAN`` for every radian
        the surface turns between two faces.
+    4. The borders' teeth cleaned (``smoothed_borders``).
     """
     n = len(template)
     if len(pairs) == 0:
@@ -595,13 +626,40 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     labels = np.where(whole, labels, -1)
     # both growths search the same two graphs: built once
     by_length, by_cost = _graph(n, pairs, length), _graph(n, pairs, cost)
-    split = _grown(n, pairs, by_length, by_cost, labels, CORE_CM, whole)
-    skin_side = np.where(split == -2, labels, split) >= 0
+    split = _grown(n, pairs, by_length, by_cost, labels, CORE_CM, whole, split=True)
+    skin_side = np.where(split == -2, labels >= 0, split == 1)
     grown = _grown(n, pairs, by_length, by_cost, labels, REGION_CORE_CM, whole & (labels >= 0))
     skin_side &= whole & (grown >= 0)
     if frame.slit is not None and len(frame.slit) == n:
         skin_side &= ~frame.slit
-    return np.where(skin_side, grown, -1).astype(np.int32)
+    out = np.where(skin_side, grown, -1).astype(np.int32)
+    return smoothed_borders(out, pairs)
+
+
+def smoothed_borders(labels: np.ndarray, pairs: np.ndarray, passes: int = SMOOTH_PASSES):
+    """The regions' borders with their teeth cleaned: a skin face most of whose neighbours
+    (more than half of those that share an edge with it) lie in one other region takes that
+    region, ``passes`` times over (each pass from the labels before it). A border decided
+    face by face zigzags round the curve it follows by a face's width; cleaned, it crosses
+    fewer faces' corners, and a region's one-face islands and notches go. The skin / not-skin
+    split is kept as it is (only skin faces change, only to another region)."""
+    out = np.asarray(labels, np.int32).copy()
+    if len(pairs) == 0:
+        return out
+    a, b = pairs[:, 0], pairs[:, 1]
+    degree = np.bincount(np.concatenate([a, b]), minlength=len(out))
+    k = len(REGIONS)
+    for _ in range(passes):
+        counts = np.zeros((len(out), k + 1), np.int32)  # column 0: not skin
+        np.add.at(counts, (a, out[b] + 1), 1)
+        np.add.at(counts, (b, out[a] + 1), 1)
+        counts[:, 0] = 0  # a face does not leave the skin
+        best = counts.argmax(1) - 1
+        flip = (out >= 0) & (best >= 0) & (best != out) & (2 * counts.max(1) > degree)
+        if not flip.any():
+            break
+        out[flip] = best[flip]
+    return out
 
 
 def find_regions(centres, normals, areas, up=None, forward=None,

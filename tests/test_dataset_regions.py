@@ -544,3 +544,59 @@ def test_the_lower_lip_stays_within_the_mouths_corners(head, head_pairs):
         x = frame.template_cm(c)[0]
         assert frame.slit.sum() >= 10, seed
         assert x[found == lower].max() < x[frame.slit].max() + 0.3, seed
+
+
+def _border_over_fit(cm, tris, labels, pairs_of_labels) -> tuple[float, float]:
+    """The mesh edges between faces of the label pairs ``pairs_of_labels``, per side of the
+    head: their length in the side view (template cm, up against forward) and the length of
+    a cubic fit ``up(forward)`` through their midpoints over the same span, each summed."""
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    face = np.tile(np.arange(len(tris)), 3)
+    e = np.sort(e, 1)
+    key = e[:, 0] * (len(cm) + 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, face, e = key[order], face[order], e[order]
+    same = key[1:] == key[:-1]
+    la, lb, e = labels[face[:-1][same]], labels[face[1:][same]], e[:-1][same]
+    border = fit = 0.0
+    for first, second in pairs_of_labels:
+        sel = ((la == first) & (lb == second)) | ((la == second) & (lb == first))
+        for side in (-1.0, 1.0):
+            p0, p1 = cm[e[sel, 0]], cm[e[sel, 1]]
+            mid = 0.5 * (p0 + p1)
+            keep = np.sign(mid[:, 0]) == side
+            if keep.sum() < 6:
+                continue
+            border += np.linalg.norm((p1 - p0)[keep][:, 1:], axis=1).sum()
+            coef = np.polyfit(mid[keep, 2], mid[keep, 1], 3)
+            zs = np.linspace(mid[keep, 2].min(), mid[keep, 2].max(), 400)
+            fit += np.hypot(np.diff(zs), np.diff(np.polyval(coef, zs))).sum()
+    return border, fit
+
+
+def test_the_jaws_borders_on_the_hard_scans_follow_a_smooth_curve():
+    """The cheek / jaw and jaw / not-skin borders on the hard scans (seeds 0-3 and 5, their
+    faces 0.3-1 cm triangles on a noisy surface): their length is at most 1.95 times that of
+    a smooth (cubic) fit through them, all summed. Measured 1.84 with the borders' cleaning
+    (``regions.smoothed_borders``) and the skin split decided on a smoothed field
+    (``regions._split_field``); 2.15 with the fronts' meeting and per-face labels as grown."""
+    names = regions.REGIONS
+    jaw, cheek = names.index("jaw"), names.index("cheek")
+    border = fit = 0.0
+    for seed in (0, 1, 2, 3, 5):
+        positions, _, corners = meshtag.hard_scan("head", seed=seed, faces=20000)
+        tris = np.asarray(corners, np.int64).reshape(-1, 3)
+        t = positions[tris]
+        tris = tris[np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1) > 0]
+        c, n, a = triangles(positions, corners)
+        pairs = regions.face_adjacency(np.arange(0, 3 * len(tris) + 1, 3), tris.ravel())
+        found, frame = regions.find_regions(c, n, a, up=[0.0, 0.0, 1.0], pairs=pairs)
+        rel = np.asarray(positions, np.float64) - frame.nose_tip
+        sx, sy, sz = frame.cm_per_unit()
+        cm = np.stack([(rel @ frame.lateral) * sx, (rel @ frame.up) * sy,
+                       (rel @ frame.forward) * sz], axis=1)  # fmt: skip
+        b, f = _border_over_fit(cm, tris, found, ((cheek, jaw), (jaw, -1)))
+        border, fit = border + b, fit + f
+    print(f"jaw borders over their smooth fit: {border / fit:.3f}")
+    assert fit > 20.0
+    assert border / fit < 1.95
