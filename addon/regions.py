@@ -136,6 +136,9 @@ PROPORTION_LIMITS = (0.8, 1.25)
 # (measured on the generated head: its eye centres and the orbit's opening).
 # The surface re-growth (``grown_regions``).
 MIN_PIECE = 0.02
+# loose pieces of at least this many faces (at most this many of them) hide the skin inside
+# their ball (``hidden_in_pieces``): the socket behind an eyeball
+MIN_HIDDEN_PIECE, MAX_HIDDEN_PIECES = 50, 8
 CORE_CM = 1.0
 REGION_CORE_CM = 0.2
 CREASE_CM_PER_RADIAN = 0.0
@@ -528,8 +531,23 @@ def _grow(graph, sources: np.ndarray, labels: np.ndarray, limit: float = float("
     return np.asarray(dist), np.asarray(lab, np.int64)
 
 
-def _components(n: int, pairs: np.ndarray) -> np.ndarray:
-    """Per face the size (faces) of its connected component."""
+def hidden_in_pieces(centres, piece: np.ndarray, loose: np.ndarray) -> np.ndarray:
+    """Per face: inside the ball round a loose piece (an eyeball: its faces' mean centre,
+    radius their furthest) of at least ``MIN_HIDDEN_PIECE`` faces, and not of that piece.
+    The skin there (behind an eyeball, in the socket) is hidden, not facial skin."""
+    centres = np.asarray(centres, np.float64)
+    out = np.zeros(len(piece), bool)
+    roots, counts = np.unique(piece[loose], return_counts=True)
+    for root in roots[counts >= MIN_HIDDEN_PIECE][:MAX_HIDDEN_PIECES]:
+        own = piece == root
+        middle = centres[own].mean(0)
+        radius = float(np.linalg.norm(centres[own] - middle, axis=1).max())
+        out |= ~own & (np.linalg.norm(centres - middle, axis=1) < radius)
+    return out
+
+
+def _pieces(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Per face a label of its connected component (the least face index in it)."""
     parent = np.arange(n)
     a, b = pairs[:, 0].copy(), pairs[:, 1].copy()
     while True:  # min-label propagation over the edges, with pointer jumping
@@ -540,7 +558,7 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
         parent = parent[parent]
         if np.array_equal(parent, before):
             break
-    return np.bincount(parent, minlength=n)[parent]
+    return parent
 
 
 def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, core_cm: float,
@@ -597,7 +615,8 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     where the fronts grown from either side meet.
 
     1. Faces of a connected piece smaller than ``MIN_PIECE`` of the mesh (eyeballs, teeth,
-       loose shells) are not facial skin.
+       loose shells) are not facial skin, nor the faces inside such a piece's ball (the skin
+       behind an eyeball, ``hidden_in_pieces``).
     2. The skin / not-skin split: the skin's cores and the not-skin's (the faces at least
        ``CORE_CM`` from the template's borders, by distance on the surface) each grown over
        the surface; skin is where the skin's are nearer, that difference smoothed over the
@@ -621,8 +640,9 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     turn = np.arccos(np.clip((nrm[a] * nrm[b]).sum(1), -1.0, 1.0))
     cost = length + CREASE_CM_PER_RADIAN * turn
     labels = template.astype(np.int64)
-    piece = _components(n, pairs)
-    whole = piece >= MIN_PIECE * n
+    piece = _pieces(n, pairs)
+    whole = np.bincount(piece, minlength=n)[piece] >= MIN_PIECE * n
+    whole &= ~hidden_in_pieces(centres, piece, ~whole)
     labels = np.where(whole, labels, -1)
     # both growths search the same two graphs: built once
     by_length, by_cost = _graph(n, pairs, length), _graph(n, pairs, cost)

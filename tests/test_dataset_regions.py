@@ -600,3 +600,18 @@ def test_the_jaws_borders_on_the_hard_scans_follow_a_smooth_curve():
     print(f"jaw borders over their smooth fit: {border / fit:.3f}")
     assert fit > 20.0
     assert border / fit < 1.95
+
+
+def test_the_skin_behind_the_eyeballs_is_no_facial_skin(head, head_pairs):
+    """The generated head's skin dips behind its eyeballs (inside ``make_head.EYE_RADIUS`` of
+    an eye's centre): hidden, so no region; the lids round the eyeballs keep theirs."""
+    gen = _generator()
+    centres, normals, areas, truth, _ = head
+    found, _ = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    ex, ey, ez = gen.EYE_CENTRE
+    skin = np.flatnonzero(truth >= 0).max() + 1  # the eyeballs' faces come after the skin's
+    ball = np.linalg.norm(np.abs(centres[:skin]) - [ex, -ey, ez], axis=1) < gen.EYE_RADIUS
+    assert ball.sum() > 50
+    assert (found[:skin][ball] < 0).mean() > 0.98
+    lids = truth == regions.REGIONS.index("eyelid")
+    assert (found[lids] == regions.REGIONS.index("eyelid")).mean() > 0.85
