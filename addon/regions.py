@@ -68,17 +68,21 @@ BORDERS_CM = {
     # upper eyelid): y = peak - bend (x - eye x)^2, highest over the eye
     "brow": (4.8, 0.28),
     # forehead / temple, the temporal line: x = a + b (y - eye y) + c (y - eye y)^2
-    "temporal": (4.2, 0.06, -0.02),
-    # temple / cheek, the zygomatic arch from the eye's outer corner back to the ear's top:
-    # y = eye y - a + b (-z - c)
-    "zygoma": (1.1, -0.04, 4.2),
+    "temporal": (4.61, -0.41, 0.09),
+    # temple / cheek, the zygomatic arch from the orbit's outer rim back to the ear's top, bowed
+    # up between: y = eye y - a + bow sin(pi s) - drop s, s = (-z - front) / (back - front) in
+    # [0, 1] (how far back, in depth behind the nose tip)
+    "zygoma": (1.3, 0.5, 0.3, 5.0, 11.0),
     # the nasolabial fold from the nose's wing past the mouth's corner, bounding both lips:
     # x = a + b d + c d^2, d = how far under the subnasale
-    "fold": (1.95, 0.44, -0.04),
+    "fold": (2.0, 0.46, -0.04),
     # chin / jaw beside it: x = a + b (how far under the labiomental groove)
     "chin": (2.1, -0.135),
-    # cheek / jaw, from the mouth's corner back along the mandible: y = stomion + a + b (-z - c)
-    "jaw": (-0.65, 0.137, 2.65),
+    # cheek / jaw, from the mouth's corner back along the mandible's body, rising towards its
+    # angle: y = stomion + a + b max(-z - c, 0)^2
+    "jaw": (-0.3, 0.018, 3.3),
+    # the nose's base (the upper lip's top) rises towards the alae: subnasale + bend x^2
+    "nose_base": 0.09,
     # the lips' borders from the landmarks: the top under the subnasale, the lips' meeting at
     # the stomion, the lower lip's bottom under the labiomental groove, each this far above
     "lips": (0.04, -0.05, -0.34),
@@ -417,19 +421,20 @@ def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     r = np.full(len(x), REGIONS.index("cheek"), np.int32)
     # cheek / jaw: under a line from the mouth's corner back along the mandible, beside the fold
     a, b, c = BORDERS_CM["jaw"]
-    r[y < mark["stomion"] + a + b * (-z - c)] = REGIONS.index("jaw")
+    r[y < mark["stomion"] + a + b * np.clip(-z - c, 0.0, None) ** 2] = REGIONS.index("jaw")
     # the temple: above the zygomatic arch, beside the temporal line
     a, b, c = BORDERS_CM["temporal"]
     dy = y - ey
     beside = x > a + b * dy + c * dy * dy
-    za, zb, zc = BORDERS_CM["zygoma"]
-    r[beside & (y > ey - za + zb * (-z - zc))] = REGIONS.index("temple")
+    za, bow, drop, z0, z1 = BORDERS_CM["zygoma"]
+    back = np.clip((-z - z0) / (z1 - z0), 0.0, 1.0)
+    r[beside & (y > ey - za + bow * np.sin(np.pi * back) - drop * back)] = REGIONS.index("temple")
     r[~beside & (y > _brow(x, ex))] = REGIONS.index("forehead")
     # the lips and the chin, inside the nasolabial fold
     a, b, c = BORDERS_CM["fold"]
     d = np.clip(mark["subnasale"] - y, 0.0, None)
     inside_fold = x < a + b * d + c * d * d
-    under_nose = inside_fold & (y < mark["subnasale"])
+    under_nose = inside_fold & (y < mark["subnasale"] + BORDERS_CM["nose_base"] * x * x)
     r[under_nose & (y >= mark["stomion"])] = REGIONS.index("upper_lip")
     # the lower lip: half an ellipse under the lips' meeting, as wide as the mouth's corners
     # (``mouth_corner_cm``), as deep as the labiomental groove; the chin under and beside it

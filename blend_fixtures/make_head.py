@@ -620,20 +620,24 @@ def face_labels(c, n):
     lower_lid = (z <= ez) & (eye_dx**2 + ((z - ez) / 0.0115) ** 2 < 1.0)
     upper_lid = (z > ez) & (eye_dx**4 + ((z - ez) / (brow_low - ez)) ** 2 < 1.0)
     in_eyelid = (lower_lid | upper_lid) & ~in_nose
-    brow_top = 0.141
     # nasolabial fold: from beside the ala to past the mouth corner
-    fold_x = 0.021 + 0.33 * np.clip(0.072 - z, 0.0, None)
+    fold_d = np.clip(0.072 - z, 0.0, 0.06)  # (curving round the mouth: out fast, then less)
+    fold_x = 0.021 + 0.5 * fold_d - 4.0 * fold_d**2
     lips_x = fold_x
     r = np.full(F, R["cheek"], dtype=np.int32)
-    r[(z > brow_top) | ((z > brow_low) & (ax < 0.054))] = R["forehead"]
-    temple = (ax > 0.047) & (z > 0.104) & ~in_eyelid
-    r[temple & (z > brow_top - 0.01)] = R["temple"]
-    r[(ax > 0.054) & (z > 0.104)] = R["temple"]
-    r[(z > brow_top) & (ax > 0.046)] = R["temple"]
+    r[z > brow_low] = R["forehead"]
+    # the temple: beside the temporal line (the orbit's outer rim at the brow, curving out
+    # towards the hairline) and above the zygomatic arch (from the orbit's outer rim back to
+    # the ear's top, bowed up in the middle); each a smooth curve in the head's own space
+    temporal_x = 0.047 + 8.0 * (z - 0.14) ** 2
+    arch = smoothstep(-0.075, 0.0, y)
+    arch_z = 0.101 + 0.007 * np.sin(np.pi * arch) - 0.003 * arch
+    r[(ax > temporal_x) & (z > arch_z) & ~in_eyelid] = R["temple"]
     r[in_eyelid] = R["eyelid"]
     r[in_nose] = R["nose"]
     r[in_nose & tip] = R["nose_tip"]
-    below_nose = (z < 0.068) & (ax < lips_x)
+    # the upper lip under the nose's base, which rises towards the alae
+    below_nose = (z < 0.066 + 8.0 * ax**2) & (ax < lips_x)
     r[below_nose & (z >= MOUTH_Z)] = R["upper_lip"]
     # the lower lip: half an ellipse under the mouth line, to the mouth's corners (the mouth
     # slit's half width, 1 mm more) and down to the labiomental groove; the chin under and
@@ -646,7 +650,10 @@ def face_labels(c, n):
     r[lower] = R["lower_lip"]
     chin_x = 0.024 + 0.15 * (z - lower_sulcus)
     r[(z < MOUTH_Z) & ~lower & (ax < chin_x)] = R["chin"]
-    jaw = (z < 0.047 + 0.2 * np.clip(y + 0.06, 0.0, None)) & ~(ax < lips_x) & (r == R["cheek"])
+    # cheek / jaw: from the mouth's corner back along the mandible's body, rising towards its
+    # angle (a parabola in depth)
+    jaw_z = 0.044 + 2.5 * np.clip(y + 0.09, 0.0, None) ** 2
+    jaw = (z < jaw_z) & ~(ax < lips_x) & (r == R["cheek"])
     r[jaw] = R["jaw"]
     r[(z < lower_sulcus) & ~lower & (ax >= chin_x)] = R["jaw"]
     region[facial] = r[facial]
