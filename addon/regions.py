@@ -22,14 +22,16 @@ Landmarks first, then a template in the head's own frame:
    meeting (stomion), the labiomental groove and the nasion, each the profile's deepest dip
    near where the generated head has it.
 6. Each face is given its region by smooth curves in the head's frame (nose tip at the
-   origin, template cm; ``BORDERS_CM``) through those landmarks and the eye: the brows' arch
-   (forehead), the temporal line (forehead / temple), the zygomatic arch from the eye's outer
-   corner back towards the ear (temple / cheek), the nasolabial fold from the nose's wing past
-   the mouth's corner (lips / cheek), a line from the mouth's corner back along the mandible
-   (cheek / jaw), the chin's sides; the eyelid an ellipse round the eye, the nose tapering to
-   its root. Inside the face's outline (hairline, sideburns, jaw line: ``facial_outline``)
-   only; elsewhere -1 (not facial skin: scalp, back of the head, ears, neck, the mouth's slit,
-   cut bases).
+   origin, template cm; ``BORDERS_CM``) through those landmarks and the eye: the brow's
+   lower edge (forehead; the eyebrow is forehead), the temporal line (forehead / temple), the
+   zygomatic arch from the orbit's outer rim back towards the ear, bowed up (temple / cheek),
+   the nasolabial fold from the nose's wing past the mouth's corner (upper lip / cheek), the
+   lower lip a half ellipse ending at the mouth's corners (``mouth_corner_cm``), a parabola
+   from the mouth's corner rising back along the mandible (cheek / jaw), the chin's sides;
+   the eyelid half an ellipse under the eye and the upper lid's skin up to the brow above it
+   (``in_eyelid``), the nose tapering to its root. Inside the face's outline (hairline,
+   sideburns, jaw line: ``facial_outline``) only; elsewhere -1 (not facial skin: scalp, back
+   of the head, ears, neck, the mouth's slit, cut bases).
 7. With the mesh's edges (``face_adjacency``), the regions are grown again on the surface
    (``grown_regions``): loose pieces (eyeballs, teeth) leave the skin, the skin / not-skin
    border is the zero line of a smoothed field (how much nearer the skin's fronts are than
@@ -45,9 +47,9 @@ copies and the hard scans are (``bench/bench_regions.py`` measures them all).
 
 A crease-weighted metric (a cost per radian the surface turns between two faces) was
 measured and is off (``CREASE_CM_PER_RADIAN = 0``): at 1, 3 and 8 cm per radian the stretched
-copy (1.15, 1, 1) of the generated head matched its truth worse (0.912, 0.904, 0.895 right
-against 0.915), as that truth's borders are drawn as curves in the head's frame, not along its
-folds.
+copy (1.15, 1, 1) of the generated head matched its truth of boxes worse (0.912, 0.904, 0.895
+right against 0.915), as that truth's borders are drawn in the head's frame, not along its
+folds (not measured again against its truth of curves).
 """
 
 from __future__ import annotations
