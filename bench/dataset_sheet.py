@@ -2,14 +2,14 @@
 
     .venv/bin/python bench/dataset_sheet.py [--out out/sheet] [--images 20] [--size 256]
 
-Writes the spec (2 to 4 random wounds of all five types per image, on the facial regions a
+Writes the spec (2 or 3 random wounds of all five types per image, on the facial regions a
 view from the front sees together on the generated head, blend_fixtures/head.blend, their
-lengths in mm; drawn views, from 10 degrees under the horizontal to 40 over it, and
-lighting; three times as many jobs as images, as an image is dropped when no view in 30
-shows each wound at least half and on 0.1 % of its pixels), runs it with a manifest and a
-COCO file, then a sheet of the first images kept (fewer when fewer were kept): per image
-the render with each wound's outline in its type's colour, beside its tissue map. No bpy here:
-the batch runs as a subprocess.
+lengths in mm; drawn views, from 5 degrees under the horizontal to 25 over it, and
+lighting from the front; three times as many jobs as images, as an image is dropped when no
+view in 30 shows each wound at least half and on 0.15 % of its pixels), runs it with a
+manifest and a COCO file, then a sheet of the first images kept (fewer when fewer were
+kept): per image the render with each wound's outline in its type's colour, beside its tissue
+map. No bpy here: the batch runs as a subprocess.
 """
 
 from __future__ import annotations
@@ -31,18 +31,19 @@ TISSUE_COLOURS = np.array([[0, 0, 0], [205, 170, 150], [240, 215, 120], [200, 60
                            [250, 235, 60]], np.uint8)  # fmt: skip
 
 
-# Each wound covers at least this share of its image (at 256 px, 66 pixels): with the
+# Each wound covers at least this share of its image (at 256 px, 98 pixels): with the
 # distance a multiple of the one at which the wound set fills the frame, the views frame them.
-MIN_FRACTION = 0.001
+MIN_FRACTION = 0.0015
 JOBS_PER_IMAGE = 3  # wound sets no view frames all together are dropped
 # 2-4 wounds per image on the regions a view from the front sees together (not the temples
-# and the jaw, round the side of the head, where one wound hides another)
-FRONT_REGIONS = "forehead,eyelid,nose,nose_tip,cheek,upper_lip,lower_lip,chin"
+# and the jaw, round the side of the head, where one wound hides another; not the nose's
+# tip, where a cut of these lengths runs across a nostril)
+FRONT_REGIONS = "forehead,eyelid,nose,cheek,upper_lip,lower_lip,chin"
 # lengths in mm: the upper part (about half) of each type's default range
 # (``cli.DEFAULT_SIZES_MM``), so that each of several wounds in a view of the whole face
 # covers enough pixels
-SIZES_MM = {"abrasion": [25, 40], "laceration": [25, 40], "deep": [15, 25],
-            "burn_partial": [35, 60], "burn_full": [8, 10]}  # fmt: skip
+SIZES_MM = {"abrasion": [25, 40], "laceration": [25, 40], "deep": [18, 25],
+            "burn_partial": [35, 60], "burn_full": [9, 10]}  # fmt: skip
 
 
 def spec(out: Path, images: int, size: int) -> Path:
@@ -50,7 +51,7 @@ def spec(out: Path, images: int, size: int) -> Path:
     for i in range(images * JOBS_PER_IMAGE):  # views that cannot see the wounds are dropped
         stem = f"img{i:03d}"
         jobs.append({"name": stem, "input": str(ROOT / "blend_fixtures" / "head.blend"),
-                     "random": {"count": 2 + i % 3, "seed": i}, "render": f"{stem}.png",
+                     "random": {"count": 2 + i % 2, "seed": i}, "render": f"{stem}.png",
                      "instances": f"{stem}_inst.png", "semantic": f"{stem}_sem.png",
                      "tissue_map": f"{stem}_tissue.png", "depth_map": f"{stem}_depth.png",
                      "meta": f"{stem}.json"})  # fmt: skip
@@ -63,12 +64,15 @@ def spec(out: Path, images: int, size: int) -> Path:
         "angle": [-90, 90],
         "samples": 16,
         "resolution": [size, size],
-        "camera": {"azimuth": [-35, 35], "elevation": [-5, 20], "horizon": [-10, 40],
-                   "distance": [1.0, 1.6], "lens": [50, 85], "roll": [-6, 6],
+        "camera": {"azimuth": [-35, 35], "elevation": [-5, 15], "horizon": [-5, 25],
+                   "distance": [0.9, 1.3], "lens": [50, 85], "roll": [-6, 6],
                    "min_visible": 0.5, "min_fraction": MIN_FRACTION, "attempts": 30,
                    "not_visible": "drop"},
-        "lights": {"count": [1, 3], "energy": [2, 5], "temperature": [3500, 7000]},
-        "world": {"color": [[0.02, 0.02, 0.02], [0.35, 0.35, 0.35]], "strength": [0.5, 1.5]},
+        # key lights in front, within 40 degrees of the camera and above it, two or three,
+        # and a brighter world to fill: no face half in shadow
+        "lights": {"count": [2, 3], "energy": [2, 5], "temperature": [3500, 7000],
+                   "azimuth": [-40, 40], "elevation": [10, 45]},
+        "world": {"color": [[0.05, 0.05, 0.05], [0.35, 0.35, 0.35]], "strength": [0.8, 1.5]},
     }  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     path = out / "jobs.json"
