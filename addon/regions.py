@@ -22,18 +22,22 @@ Landmarks first, then a template in the head's own frame:
    meeting (stomion), the labiomental groove and the nasion, each the profile's deepest dip
    near where the generated head has it.
 6. Each face is given its region by smooth curves in the head's frame (nose tip at the
-   origin, template cm; ``BORDERS_CM``) through those landmarks and the eye: the brows' arch
-   (forehead), the temporal line (forehead / temple), the zygomatic arch from the eye's outer
-   corner back towards the ear (temple / cheek), the nasolabial fold from the nose's wing past
-   the mouth's corner (lips / cheek), a line from the mouth's corner back along the mandible
-   (cheek / jaw), the chin's sides; the eyelid an ellipse round the eye, the nose tapering to
-   its root. Inside the face's outline (hairline, sideburns, jaw line: ``facial_outline``)
-   only; elsewhere -1 (not facial skin: scalp, back of the head, ears, neck, the mouth's slit,
-   cut bases).
+   origin, template cm; ``BORDERS_CM``) through those landmarks and the eye: the brow's
+   lower edge (forehead; the eyebrow is forehead), the temporal line (forehead / temple), the
+   zygomatic arch from the orbit's outer rim back towards the ear, bowed up (temple / cheek),
+   the nasolabial fold from the nose's wing past the mouth's corner (upper lip / cheek), the
+   lower lip a half ellipse ending at the mouth's corners (``mouth_corner_cm``), a parabola
+   from the mouth's corner rising back along the mandible (cheek / jaw), the chin's sides;
+   the eyelid half an ellipse under the eye and the upper lid's skin up to the brow above it
+   (``in_eyelid``), the nose tapering to its root. Inside the face's outline (hairline,
+   sideburns, jaw line: ``facial_outline``) only; elsewhere -1 (not facial skin: scalp, back
+   of the head, ears, neck, the mouth's slit, cut bases).
 7. With the mesh's edges (``face_adjacency``), the regions are grown again on the surface
    (``grown_regions``): loose pieces (eyeballs, teeth) leave the skin, the skin / not-skin
-   border lies where the fronts grown from either side meet, and the regions' borders follow
-   the mesh's faces from cores that keep the curves nearly where they are.
+   border is the zero line of a smoothed field (how much nearer the skin's fronts are than
+   the others'), and the regions' borders follow the mesh's faces from cores that keep the
+   curves nearly where they are, their one-face teeth and islands cleaned
+   (``smoothed_borders``).
 
 The curves' constants are in cm for a head 20 cm deep from the nose tip to the back
 (``BORDERS_CM``, ``LANDMARKS_CM``, the eyelid's ellipse, the nose's taper, the outline); they
@@ -43,9 +47,9 @@ copies and the hard scans are (``bench/bench_regions.py`` measures them all).
 
 A crease-weighted metric (a cost per radian the surface turns between two faces) was
 measured and is off (``CREASE_CM_PER_RADIAN = 0``): at 1, 3 and 8 cm per radian the stretched
-copy (1.15, 1, 1) of the generated head matched its truth worse (0.912, 0.904, 0.895 right
-against 0.915), as that truth's borders are drawn as curves in the head's frame, not along its
-folds.
+copy (1.15, 1, 1) of the generated head matched its truth of boxes worse (0.912, 0.904, 0.895
+right against 0.915), as that truth's borders are drawn in the head's frame, not along its
+folds (not measured again against its truth of curves).
 """
 
 from __future__ import annotations
@@ -62,20 +66,25 @@ REGIONS = list(skin.REGIONS)
 # nose tip), anchored on the landmarks found on the midline profile (``find_landmarks``) and
 # the eye's centre; set against the generated head's truth (``bench/bench_regions.py``).
 BORDERS_CM = {
-    # the forehead lies above the brows: y = peak - bend (x - eye x)^2, highest over the eye
-    "brow": (5.4, 0.28),
+    # the forehead lies above the brow's lower edge (the eyebrow is forehead, the skin under it
+    # upper eyelid): y = peak - bend (x - eye x)^2, highest over the eye
+    "brow": (4.8, 0.28),
     # forehead / temple, the temporal line: x = a + b (y - eye y) + c (y - eye y)^2
-    "temporal": (4.2, 0.06, -0.02),
-    # temple / cheek, the zygomatic arch from the eye's outer corner back to the ear's top:
-    # y = eye y - a + b (-z - c)
-    "zygoma": (1.1, -0.04, 4.2),
+    "temporal": (4.61, -0.41, 0.09),
+    # temple / cheek, the zygomatic arch from the orbit's outer rim back to the ear's top, bowed
+    # up between: y = eye y - a + bow sin(pi s) - drop s, s = (-z - front) / (back - front) in
+    # [0, 1] (how far back, in depth behind the nose tip)
+    "zygoma": (1.3, 0.5, 0.3, 5.0, 11.0),
     # the nasolabial fold from the nose's wing past the mouth's corner, bounding both lips:
     # x = a + b d + c d^2, d = how far under the subnasale
-    "fold": (1.95, 0.44, -0.04),
+    "fold": (2.0, 0.46, -0.04),
     # chin / jaw beside it: x = a + b (how far under the labiomental groove)
-    "chin": (2.25, -0.135),
-    # cheek / jaw, from the mouth's corner back along the mandible: y = stomion + a + b (-z - c)
-    "jaw": (-0.65, 0.137, 2.65),
+    "chin": (2.1, -0.135),
+    # cheek / jaw, from the mouth's corner back along the mandible's body, rising towards its
+    # angle: y = stomion + a + b max(-z - c, 0)^2
+    "jaw": (-0.3, 0.018, 3.3),
+    # the nose's base (the upper lip's top) rises towards the alae: subnasale + bend x^2
+    "nose_base": 0.09,
     # the lips' borders from the landmarks: the top under the subnasale, the lips' meeting at
     # the stomion, the lower lip's bottom under the labiomental groove, each this far above
     "lips": (0.04, -0.05, -0.34),
@@ -90,6 +99,9 @@ LANDMARK_MIN_DIP_CM = 0.05  # how far behind the line across its window a dip mu
 # The mouth's slit, not skin: within MOUTH_SLIT_CM[0] of the lips' meeting, inside the fold,
 # faces whose normal is further than MOUTH_SLIT_CM[1] (cosine) along up or down.
 MOUTH_SLIT_CM = (0.3, 0.7)
+# The mouth's corners (``mouth_corner_cm``): the generated head's, 2.2 cm from the midline;
+# a slit of at least 10 faces that reaches further moves them out, at most 1.3 times as far.
+MOUTH_CORNER_CM = (2.2, 10, (1.0, 1.3))
 PROFILE_HALF_CM = 0.5
 PROFILE_STEP_CM = 0.2
 # The face's profile: (|x|, y, z) in template cm, z the frontmost surface within PROFILE_RADIUS_CM
@@ -130,11 +142,17 @@ PROPORTION_LIMITS = (0.8, 1.25)
 # (measured on the generated head: its eye centres and the orbit's opening).
 # The surface re-growth (``grown_regions``).
 MIN_PIECE = 0.02
+# loose pieces of at least this many faces (at most this many of them) hide the skin inside
+# their ball (``hidden_in_pieces``): the socket behind an eyeball
+MIN_HIDDEN_PIECE, MAX_HIDDEN_PIECES = 50, 8
 CORE_CM = 1.0
 REGION_CORE_CM = 0.2
 CREASE_CM_PER_RADIAN = 0.0
+SMOOTH_PASSES = 4  # the borders' cleaning passes (``smoothed_borders``)
+SPLIT_SMOOTH_PASSES = 8  # the skin / not-skin field's smoothing passes (``_split_field``)
 EYE_CM = (2.82, 3.02)
-EYE_RADII_CM = (1.85, 1.15, 1.0)
+EYE_RADII_CM = (1.85, 1.15, 1.0)  # across, above (unused: the upper lid reaches the brow), below
+EYELID_POWER = 4.0
 # The nose narrows towards its root: its half width is NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y.
 NOSE_WIDTH_CM = (1.76, 0.24)
 
@@ -161,6 +179,7 @@ class Frame:
     # heights of the midline profile's landmarks in template cm (``find_landmarks``)
     landmarks: dict | None = None
     slit: np.ndarray | None = None  # per face: the mouth's slit (``mouth_slit``)
+    mouth_corner: float | None = None  # the corners' |x|, template cm (``mouth_corner_cm``)
 
     def cm_per_unit(self) -> np.ndarray:
         if self.scale is None:
@@ -181,6 +200,8 @@ class Frame:
                 "forward": r(self.forward), "depth": round(float(self.depth), 6),
                 "found": self.found, "profile_cm": round(float(self.profile_cm), 3),
                 "cm_per_unit": r(self.cm_per_unit()),
+                "mouth_corner_cm": None if self.mouth_corner is None
+                else round(float(self.mouth_corner), 3),
                 "landmarks_cm": {k: round(float(v), 3)
                                  for k, v in (self.landmarks or {}).items()}}  # fmt: skip
 
@@ -371,6 +392,19 @@ def _brow(x, eye_x):
     return peak - bend * (x - eye_x) ** 2
 
 
+def in_eyelid(x, y) -> np.ndarray:
+    """The eyelid in template cm: under the eye's centre an ellipse (``EYE_RADII_CM`` across
+    and below); above it, within the same width, the upper lid's skin up to the brow's lower
+    edge (``BORDERS_CM["brow"]``), ``|dx / rx|^EYELID_POWER + (dy / (brow - eye y))^2 < 1``."""
+    ex, ey = EYE_CM
+    rx, _, under = EYE_RADII_CM
+    dx = np.abs(x - ex) / rx
+    lower = (y <= ey) & (dx**2 + ((y - ey) / under) ** 2 < 1.0)
+    reach = np.maximum(_brow(x, ex) - ey, 1e-6)
+    upper = (y > ey) & (dx**EYELID_POWER + ((y - ey) / reach) ** 2 < 1.0)
+    return lower | upper
+
+
 def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     """Per face the index into ``REGIONS`` of its region, or -1 (not facial skin): inside the
     face's outline, each region bounded by the smooth curves of ``BORDERS_CM`` through the
@@ -389,37 +423,56 @@ def face_regions(centres, normals, frame: Frame) -> np.ndarray:
     r = np.full(len(x), REGIONS.index("cheek"), np.int32)
     # cheek / jaw: under a line from the mouth's corner back along the mandible, beside the fold
     a, b, c = BORDERS_CM["jaw"]
-    r[y < mark["stomion"] + a + b * (-z - c)] = REGIONS.index("jaw")
+    r[y < mark["stomion"] + a + b * np.clip(-z - c, 0.0, None) ** 2] = REGIONS.index("jaw")
     # the temple: above the zygomatic arch, beside the temporal line
     a, b, c = BORDERS_CM["temporal"]
     dy = y - ey
     beside = x > a + b * dy + c * dy * dy
-    za, zb, zc = BORDERS_CM["zygoma"]
-    r[beside & (y > ey - za + zb * (-z - zc))] = REGIONS.index("temple")
+    za, bow, drop, z0, z1 = BORDERS_CM["zygoma"]
+    back = np.clip((-z - z0) / (z1 - z0), 0.0, 1.0)
+    r[beside & (y > ey - za + bow * np.sin(np.pi * back) - drop * back)] = REGIONS.index("temple")
     r[~beside & (y > _brow(x, ex))] = REGIONS.index("forehead")
     # the lips and the chin, inside the nasolabial fold
     a, b, c = BORDERS_CM["fold"]
     d = np.clip(mark["subnasale"] - y, 0.0, None)
     inside_fold = x < a + b * d + c * d * d
-    under_nose = inside_fold & (y < mark["subnasale"])
+    under_nose = inside_fold & (y < mark["subnasale"] + BORDERS_CM["nose_base"] * x * x)
     r[under_nose & (y >= mark["stomion"])] = REGIONS.index("upper_lip")
-    r[under_nose & (y < mark["stomion"]) & (y >= mark["labiomental"])] = REGIONS.index("lower_lip")
+    # the lower lip: half an ellipse under the lips' meeting, as wide as the mouth's corners
+    # (``mouth_corner_cm``), as deep as the labiomental groove; the chin under and beside it
+    frame.slit = mouth_slit(normals, frame, y, mark["stomion"], inside_fold)
+    frame.mouth_corner = mouth_corner_cm(x, frame.slit)
+    drop = (mark["stomion"] - y) / max(mark["stomion"] - mark["labiomental"], 1e-6)
+    under_mouth = inside_fold & (y < mark["stomion"])
+    lower = under_mouth & ((x / frame.mouth_corner) ** 2 + drop**2 < 1.0)
+    r[lower] = REGIONS.index("lower_lip")
     a, b = BORDERS_CM["chin"]
-    below = y < mark["labiomental"]
-    r[below & (x < a + b * (mark["labiomental"] - y))] = REGIONS.index("chin")
-    r[below & (x >= a + b * (mark["labiomental"] - y))] = REGIONS.index("jaw")
-    # the eyelid: an ellipse round the eye
-    rx, above, under = EYE_RADII_CM
-    ry = np.where(y > ey, above, under)
-    r[((x - ex) / rx) ** 2 + ((y - ey) / ry) ** 2 < 1.0] = REGIONS.index("eyelid")
+    beside = (y < mark["stomion"]) & ~lower
+    chin_side = x < a + b * (mark["labiomental"] - y)
+    r[beside & chin_side] = REGIONS.index("chin")
+    r[beside & ~chin_side & (y < mark["labiomental"])] = REGIONS.index("jaw")
+    # the eyelid: under the eye half an ellipse; above it the upper lid's skin up to the brow
+    # (a superellipse, ``EYELID_POWER`` across, reaching the brow's lower edge over the eye)
+    r[in_eyelid(x, y)] = REGIONS.index("eyelid")
     # the nose: from under its tip to its root, narrowing upwards
     nose = (y >= mark["subnasale"] + 0.1) & (y < mark["nasion"])
     r[nose & (x < NOSE_WIDTH_CM[0] - NOSE_WIDTH_CM[1] * y)] = REGIONS.index("nose")
     tip = np.sqrt(x * x + y * y + z * z) < NOSE_TIP_CM
     r[tip & (facing > 0.0)] = REGIONS.index("nose_tip")
-    frame.slit = mouth_slit(normals, frame, y, mark["stomion"], inside_fold)
     front &= ~frame.slit
     return np.where(front, r, -1).astype(np.int32)
+
+
+def mouth_corner_cm(x, slit) -> float:
+    """How far the mouth's corners lie from the midline (template cm): the lateral extent of
+    the mouth's slit (its faces' 98th percentile |x|) where it has ``MOUTH_CORNER_CM[1]`` faces
+    or more, within ``MOUTH_CORNER_CM[2]`` of the generated head's ``MOUTH_CORNER_CM[0]``
+    (which a mouth with a shallower slit keeps)."""
+    at, count, limits = MOUTH_CORNER_CM
+    if slit is None or int(np.sum(slit)) < count:
+        return at
+    reach = float(np.percentile(np.asarray(x)[slit], 98))
+    return float(np.clip(reach, at * limits[0], at * limits[1])) if reach > at else at
 
 
 def mouth_slit(normals, frame: Frame, y, stomion: float, inside_fold) -> np.ndarray:
@@ -485,8 +538,23 @@ def _grow(graph, sources: np.ndarray, labels: np.ndarray, limit: float = float("
     return np.asarray(dist), np.asarray(lab, np.int64)
 
 
-def _components(n: int, pairs: np.ndarray) -> np.ndarray:
-    """Per face the size (faces) of its connected component."""
+def hidden_in_pieces(centres, piece: np.ndarray, loose: np.ndarray) -> np.ndarray:
+    """Per face: inside the ball round a loose piece (an eyeball: its faces' mean centre,
+    radius their furthest) of at least ``MIN_HIDDEN_PIECE`` faces, and not of that piece.
+    The skin there (behind an eyeball, in the socket) is hidden, not facial skin."""
+    centres = np.asarray(centres, np.float64)
+    out = np.zeros(len(piece), bool)
+    roots, counts = np.unique(piece[loose], return_counts=True)
+    for root in roots[counts >= MIN_HIDDEN_PIECE][:MAX_HIDDEN_PIECES]:
+        own = piece == root
+        middle = centres[own].mean(0)
+        radius = float(np.linalg.norm(centres[own] - middle, axis=1).max())
+        out |= ~own & (np.linalg.norm(centres - middle, axis=1) < radius)
+    return out
+
+
+def _pieces(n: int, pairs: np.ndarray) -> np.ndarray:
+    """Per face a label of its connected component (the least face index in it)."""
     parent = np.arange(n)
     a, b = pairs[:, 0].copy(), pairs[:, 1].copy()
     while True:  # min-label propagation over the edges, with pointer jumping
@@ -497,11 +565,11 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
         parent = parent[parent]
         if np.array_equal(parent, before):
             break
-    return np.bincount(parent, minlength=n)[parent]
+    return parent
 
 
 def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, core_cm: float,
-           seeds: np.ndarray) -> np.ndarray:  # fmt: skip
+           seeds: np.ndarray, split: bool = False) -> np.ndarray:  # fmt: skip
     """``labels`` re-grown over the faces from their cores: the ``seeds`` faces at least
     ``core_cm`` (or half their label's own inner depth, for a small one) from a face of
     another label, by length on the surface (the ``_graph`` ``by_length``); every face reached
@@ -517,10 +585,35 @@ def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, co
     deepest = np.zeros(int(labels.max(initial=0)) + 2)
     np.maximum.at(deepest, labels + 1, inner)
     core = (inner >= np.minimum(core_cm, 0.5 * deepest[labels + 1])) & seeds
+    if split:  # the skin side's cores against the others', each grown alone: a signed field
+        return _split_field(n, pairs, by_cost, core, labels)
     outside = np.zeros(n, bool)  # core faces with a face outside the cores beside them
     outside[a[~core[b]]] = outside[b[~core[a]]] = True
     _, grown = _grow(by_cost, core, labels, fronts=core & outside)
     return grown
+
+
+def _split_field(n: int, pairs: np.ndarray, by_cost, core: np.ndarray, labels: np.ndarray):
+    """Skin (1), not skin (0) or unreached (-2) per face: the sign of how much nearer (by cost
+    on the surface) the skin's cores are than the others', that field averaged over each
+    face and its edge neighbours ``SPLIT_SMOOTH_PASSES`` times. The border where the two
+    fronts meet, a zigzag of the graph's own steps where they meet at a slant, becomes the
+    zero line of a smooth field, decided on the faces' centres."""
+    skin = labels >= 0
+    near_skin, _ = _grow(by_cost, core & skin, labels)
+    near_other, _ = _grow(by_cost, core & ~skin, labels)
+    reached = np.isfinite(near_skin) | np.isfinite(near_other)
+    far = 4.0 * CORE_CM  # a face only one side reaches is that far on its side
+    field = np.clip(np.where(reached, np.minimum(near_other, 1e9) - np.minimum(near_skin, 1e9),
+                             0.0), -far, far)  # fmt: skip
+    a, b = pairs[:, 0], pairs[:, 1]
+    degree = np.bincount(np.concatenate([a, b]), minlength=n) + 1.0
+    for _ in range(SPLIT_SMOOTH_PASSES):
+        total = field.copy()
+        np.add.at(total, a, field[b])
+        np.add.at(total, b, field[a])
+        field = total / degree
+    return np.where(reached, (field > 0).astype(np.int64), -2)
 
 
 def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
@@ -529,14 +622,17 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     where the fronts grown from either side meet.
 
     1. Faces of a connected piece smaller than ``MIN_PIECE`` of the mesh (eyeballs, teeth,
-       loose shells) are not facial skin.
-    2. The skin / not-skin split: each region's core and the not-skin's (the faces at least
-       ``CORE_CM`` from the template's borders, by distance on the surface) grown until the
-       fronts meet; skin is where a region's front arrives first.
+       loose shells) are not facial skin, nor the faces inside such a piece's ball (the skin
+       behind an eyeball, ``hidden_in_pieces``).
+    2. The skin / not-skin split: the skin's cores and the not-skin's (the faces at least
+       ``CORE_CM`` from the template's borders, by distance on the surface) each grown over
+       the surface; skin is where the skin's are nearer, that difference smoothed over the
+       faces' neighbours first (``_split_field``).
     3. The regions on that skin: each region's core, the faces at least ``REGION_CORE_CM``
        from its template border (the smooth curves of ``BORDERS_CM``, kept nearly as they
        are), grown over the skin. The metric charges ``CREASE_CM_PER_RADIAN`` for every radian
        the surface turns between two faces.
+    4. The borders' teeth cleaned (``smoothed_borders``).
     """
     n = len(template)
     if len(pairs) == 0:
@@ -551,18 +647,46 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     turn = np.arccos(np.clip((nrm[a] * nrm[b]).sum(1), -1.0, 1.0))
     cost = length + CREASE_CM_PER_RADIAN * turn
     labels = template.astype(np.int64)
-    piece = _components(n, pairs)
-    whole = piece >= MIN_PIECE * n
+    piece = _pieces(n, pairs)
+    whole = np.bincount(piece, minlength=n)[piece] >= MIN_PIECE * n
+    whole &= ~hidden_in_pieces(centres, piece, ~whole)
     labels = np.where(whole, labels, -1)
     # both growths search the same two graphs: built once
     by_length, by_cost = _graph(n, pairs, length), _graph(n, pairs, cost)
-    split = _grown(n, pairs, by_length, by_cost, labels, CORE_CM, whole)
-    skin_side = np.where(split == -2, labels, split) >= 0
+    split = _grown(n, pairs, by_length, by_cost, labels, CORE_CM, whole, split=True)
+    skin_side = np.where(split == -2, labels >= 0, split == 1)
     grown = _grown(n, pairs, by_length, by_cost, labels, REGION_CORE_CM, whole & (labels >= 0))
     skin_side &= whole & (grown >= 0)
     if frame.slit is not None and len(frame.slit) == n:
         skin_side &= ~frame.slit
-    return np.where(skin_side, grown, -1).astype(np.int32)
+    out = np.where(skin_side, grown, -1).astype(np.int32)
+    return smoothed_borders(out, pairs)
+
+
+def smoothed_borders(labels: np.ndarray, pairs: np.ndarray, passes: int = SMOOTH_PASSES):
+    """The regions' borders with their teeth cleaned: a skin face most of whose neighbours
+    (more than half of those that share an edge with it) lie in one other region takes that
+    region, ``passes`` times over (each pass from the labels before it). A border decided
+    face by face zigzags round the curve it follows by a face's width; cleaned, it crosses
+    fewer faces' corners, and a region's one-face islands and notches go. The skin / not-skin
+    split is kept as it is (only skin faces change, only to another region)."""
+    out = np.asarray(labels, np.int32).copy()
+    if len(pairs) == 0:
+        return out
+    a, b = pairs[:, 0], pairs[:, 1]
+    degree = np.bincount(np.concatenate([a, b]), minlength=len(out))
+    k = len(REGIONS)
+    for _ in range(passes):
+        counts = np.zeros((len(out), k + 1), np.int32)  # column 0: not skin
+        np.add.at(counts, (a, out[b] + 1), 1)
+        np.add.at(counts, (b, out[a] + 1), 1)
+        counts[:, 0] = 0  # a face does not leave the skin
+        best = counts.argmax(1) - 1
+        flip = (out >= 0) & (best >= 0) & (best != out) & (2 * counts.max(1) > degree)
+        if not flip.any():
+            break
+        out[flip] = best[flip]
+    return out
 
 
 def find_regions(centres, normals, areas, up=None, forward=None,

@@ -65,6 +65,7 @@ BROW_RGB = (0.07, 0.045, 0.03)
 HAIR_RGB = (0.16, 0.11, 0.08)  # a close-cropped scalp
 FLUSH_RGB = (0.62, 0.26, 0.2)
 MOUTH = (0.0, -0.106, MOUTH_Z)  # centre of the mouth line's slit
+MOUTH_SLIT_RADII = (0.024, 0.014, 0.0018)  # its half width (the mouth's corners), depth, height
 
 
 class Head(NamedTuple):
@@ -240,7 +241,7 @@ def head_sdf(x, y, z):
     d = smin(d, ellipsoid(x, y, z, *LOWER_VERMILION), 0.006)
     d = smax(d, -sphere(ax, y, z, (0.0245, -0.09, MOUTH_Z), 0.0028), 0.004)  # the corners
     d = smax(d, -capsule(x, y, z, (0.0, -0.1075, 0.0655), (0.0, -0.1085, 0.0565), 0.0022), 0.002)
-    d = smax(d, -ellipsoid(x, y, z, MOUTH, (0.024, 0.014, 0.0018)), 0.0008)
+    d = smax(d, -ellipsoid(x, y, z, MOUTH, MOUTH_SLIT_RADII), 0.0008)
     # ears
     d = smin(d, ear_sdf(ax, y, z), 0.004)
     # neck (the grid's bottom face cuts it)
@@ -611,33 +612,61 @@ def face_labels(c, n):
     nose_w = 0.0085 + 0.24 * np.clip(0.125 - z, 0.0, None)
     in_nose = (ax < nose_w) & (z > 0.064) & (z < 0.127) & (y < -0.086)
     tip = _len(x, y + 0.116, (z - 0.077) * 1.1) < 0.0125
-    eye_dx = (ax - ex) / 0.021
-    eye_dz = (z - ez) / np.where(z > ez, 0.0145, 0.0115)
-    in_eyelid = (eye_dx**2 + eye_dz**2 < 1.0) & ~in_nose
-    brow_top = 0.141
+    # the eyelid: under the eye half an ellipse; above it the upper lid's skin up to the
+    # eyebrow's lower edge (a superellipse across); the eyebrow and above it is forehead
+    _, zb, half = brow_arc(np.clip(ax, 0.011, 0.054))
+    brow_low = zb - half
+    eye_dx = np.abs(ax - ex) / 0.021
+    lower_lid = (z <= ez) & (eye_dx**2 + ((z - ez) / 0.0115) ** 2 < 1.0)
+    upper_lid = (z > ez) & (eye_dx**4 + ((z - ez) / (brow_low - ez)) ** 2 < 1.0)
+    in_eyelid = (lower_lid | upper_lid) & ~in_nose
     # nasolabial fold: from beside the ala to past the mouth corner
-    fold_x = 0.021 + 0.33 * np.clip(0.072 - z, 0.0, None)
+    fold_d = np.clip(0.072 - z, 0.0, 0.06)  # (curving round the mouth: out fast, then less)
+    fold_x = 0.021 + 0.5 * fold_d - 4.0 * fold_d**2
     lips_x = fold_x
     r = np.full(F, R["cheek"], dtype=np.int32)
-    r[(z > brow_top) | ((z > 0.128) & (ax < 0.02))] = R["forehead"]
-    temple = (ax > 0.047) & (z > 0.104) & ~in_eyelid
-    r[temple & (z > brow_top - 0.01)] = R["temple"]
-    r[(ax > 0.054) & (z > 0.104)] = R["temple"]
-    r[(z > brow_top) & (ax > 0.046)] = R["temple"]
+    r[z > brow_low] = R["forehead"]
+    # the temple: beside the temporal line (the orbit's outer rim at the brow, curving out
+    # towards the hairline) and above the zygomatic arch (from the orbit's outer rim back to
+    # the ear's top, bowed up in the middle); each a smooth curve in the head's own space
+    temporal_x = 0.047 + 8.0 * (z - 0.14) ** 2
+    arch = smoothstep(-0.075, 0.0, y)
+    arch_z = 0.101 + 0.007 * np.sin(np.pi * arch) - 0.003 * arch
+    r[(ax > temporal_x) & (z > arch_z) & ~in_eyelid] = R["temple"]
     r[in_eyelid] = R["eyelid"]
     r[in_nose] = R["nose"]
     r[in_nose & tip] = R["nose_tip"]
-    below_nose = (z < 0.068) & (ax < lips_x)
+    # the upper lip under the nose's base, which rises towards the alae
+    below_nose = (z < 0.066 + 8.0 * ax**2) & (ax < lips_x)
     r[below_nose & (z >= MOUTH_Z)] = R["upper_lip"]
+    # the lower lip: half an ellipse under the mouth line, to the mouth's corners (the mouth
+    # slit's half width, 1 mm more) and down to the labiomental groove; the chin under and
+    # beside it, its sides narrowing to the menton
     lower_sulcus = 0.026
-    r[below_nose & (z < MOUTH_Z) & (z >= lower_sulcus)] = R["lower_lip"]
-    chin_x = 0.024
-    r[(z < lower_sulcus) & (ax < chin_x)] = R["chin"]
-    jaw = (z < 0.047 + 0.2 * np.clip(y + 0.06, 0.0, None)) & ~(ax < lips_x) & (r == R["cheek"])
+    corner = MOUTH_SLIT_RADII[0] + 0.001
+    lower = (z < MOUTH_Z) & (
+        (ax / corner) ** 2 + ((MOUTH_Z - z) / (MOUTH_Z - lower_sulcus)) ** 2 < 1
+    )
+    r[lower] = R["lower_lip"]
+    chin_x = 0.024 + 0.15 * (z - lower_sulcus)
+    r[(z < MOUTH_Z) & ~lower & (ax < chin_x)] = R["chin"]
+    # cheek / jaw: from the mouth's corner back along the mandible's body, rising towards its
+    # angle (a parabola in depth)
+    jaw_z = 0.044 + 2.5 * np.clip(y + 0.09, 0.0, None) ** 2
+    jaw = (z < jaw_z) & ~(ax < lips_x) & (r == R["cheek"])
     r[jaw] = R["jaw"]
-    r[(z < lower_sulcus) & (ax >= chin_x)] = R["jaw"]
+    r[(z < lower_sulcus) & ~lower & (ax >= chin_x)] = R["jaw"]
     region[facial] = r[facial]
     return region, part
+
+
+def brow_arc(ax):
+    """The eyebrow over the eye at ``|x|`` = ax: (t, its middle's z, its half height), t from 0
+    at its medial end (|x| 11 mm) to 1 at its lateral end (|x| 54 mm)."""
+    t = (ax - 0.011) / 0.043
+    zb = 0.1355 + 0.005 * np.sin(np.pi * np.clip(t, 0.0, 1.0)) - 0.004 * t
+    half = 0.0055 - 0.003 * np.clip(t, 0.0, 1.0)
+    return t, zb, half
 
 
 def vertex_colours(pos, quads, part):
@@ -661,9 +690,7 @@ def vertex_colours(pos, quads, part):
     w *= smoothstep(0.06, 0.1, z)  # the neck and behind the ears' lobes stay bare
     col = mix(col, HAIR_RGB, 0.85 * w)
     # eyebrows: an arc above each eye, thick medially, thin laterally, broken into strands
-    t = (ax - 0.011) / 0.043
-    zb = 0.1355 + 0.005 * np.sin(np.pi * np.clip(t, 0.0, 1.0)) - 0.004 * t
-    half = 0.0055 - 0.003 * np.clip(t, 0.0, 1.0)
+    t, zb, half = brow_arc(ax)
     brow = 1.0 - smoothstep(0.55 * half, half, np.abs(z - zb))
     brow *= smoothstep(0.0, 0.12, t) * (1.0 - smoothstep(0.85, 1.0, t)) * (y < -0.05)
     strands = 0.5 + 0.5 * np.sin(2600.0 * (x + 0.35 * z)) * np.sin(1900.0 * z + 700.0 * ax)
@@ -706,7 +733,7 @@ def make_head() -> Head:
     part[earm] = P["ear"]
     r_eye = _len(ax - EYE_CENTRE[0], y - EYE_CENTRE[1], z - EYE_CENTRE[2])
     part[r_eye < EYE_RADIUS] = P["eye_hidden"]
-    mouth = ellipsoid(cq[:, 0], y, z, MOUTH, (0.024, 0.014, 0.0018)) < 0.0008
+    mouth = ellipsoid(cq[:, 0], y, z, MOUTH, MOUTH_SLIT_RADII) < 0.0008
     mouth &= (np.abs(z - MOUTH_Z) < 0.0018) & (nq[:, 2] ** 2 > 0.25)
     part[mouth & (part == P["face"])] = P["mouth"]
     region[part != P["face"]] = -1

@@ -13,6 +13,18 @@ regions, skin = bpy_free("regions", "skin")
 meshtag = pytest.importorskip("meshtag")
 
 
+def _generator():
+    """``blend_fixtures/make_head.py`` (bpy-free): the generated head's own parameters."""
+    import importlib.util
+
+    from conftest import FIXTURES
+
+    spec = importlib.util.spec_from_file_location("make_head", FIXTURES / "make_head.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def triangles(positions, corners):
     t = positions[np.asarray(corners, np.int64).reshape(-1, 3)]
     cross = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
@@ -246,8 +258,8 @@ def test_regions_on_the_generated_head_turned_and_scaled_match_its_truth(
 ):
     """No hint: the landmarks give the frame (the head is metres, +Z up, looking -Y, before
     it is turned); the regions grown on its surface match the head's own truth_region
-    (``bench/bench_regions.py``: 0.912 of the facial faces, 0.970 of the skin split, each
-    region's IoU 0.56 or more; 0.859, 0.969 and 0.52 with the template of boxes)."""
+    (``bench/bench_regions.py``: 0.916 of the facial faces, 0.972 of the skin split, each
+    region's IoU 0.55 or more; the code before the truth's curves, 0.864, 0.970 and 0.34)."""
     centres, normals, areas, truth, truth_skin = head
     rot = np.eye(3) if seed == 0 else rotation(seed)
     moved = centres @ rot.T * scale + np.array([0.4, 1.0, -2.0]) * scale
@@ -310,7 +322,8 @@ def test_region_borders_on_the_generated_head_follow_its_face(head, head_pairs):
     stomion = frame.landmarks["stomion"]
     assert widest(stomion, stomion + 0.4) > widest(-1.4, -1.0) + 0.5
     jaw = found == names.index("jaw")
-    tops = [y[jaw & (np.abs(z - depth) < 0.5)].max() for depth in (-4.0, -8.0)]
+    # (5 and 9 cm behind the nose tip: along the mandible's body, behind the chin's side)
+    tops = [y[jaw & (np.abs(z - depth) < 0.5)].max() for depth in (-5.0, -9.0)]
     assert tops[1] > tops[0] + 0.3
 
 
@@ -422,8 +435,8 @@ def right_fraction(found, truth):
 @pytest.mark.parametrize("s", [(1.15, 1.0, 1.0), (1.0, 0.9, 1.1), (0.9, 1.1, 0.95)])
 def test_regions_on_a_stretched_head_turned_and_scaled(head, head_pairs, s):
     """The template scaled by the head's own width and height (``regions.head_proportions``):
-    0.910-0.915 right (``bench/bench_regions.py``; 0.857-0.863 with the template of boxes,
-    0.66-0.77 with the depth's scale alone)."""
+    0.909-0.913 right (``bench/bench_regions.py``; 0.859-0.868 with the code before the
+    truth's curves)."""
     centres, normals, areas, truth, _ = stretched(head, s)
     rot, scale = rotation(int(s[0] * 100)), 25.0
     found, frame = regions.find_regions(centres @ rot.T * scale, normals @ rot.T,
@@ -450,7 +463,7 @@ def test_regions_on_a_decimated_copy_of_the_head(addon, ratio):
     assert rot.T @ frame.forward @ [0, -1, 0] > 0.98
     got = right_fraction(found, carried)
     print(f"decimated {ratio} ({n} faces): {got:.3f} of the facial faces in their true region")
-    assert got > 0.905  # bench/bench_regions.py: 0.910 and 0.911 (0.866 and 0.872 with boxes)
+    assert got > 0.905  # bench/bench_regions.py: 0.916 and 0.918 (0.857 and 0.864 before)
 
 
 # ----------------------------------------------------------------------------- the default
@@ -488,3 +501,152 @@ def test_random_wounds_on_a_mesh_with_no_face_fail_saying_what_to_do(addon, tmp_
     assert not (tmp_path / "m.json").exists()
     proc = run("--input", SUZANNE, "--random", 1, "--regions", "any", "--meta", tmp_path / "m.json")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_the_skin_between_the_eye_and_the_brow_is_upper_eyelid(head, head_pairs):
+    """Between the upper lid's ellipse and the eyebrow's lower edge (the generator's own eye
+    and brow, ``make_head.EYE_CENTRE`` and ``brow_arc``), over the eye, neither the truth nor
+    the regions found call the skin cheek: it is the upper eyelid (skin-layers.md's thinnest
+    skin); the eyebrow itself and what lies above it is forehead."""
+    gen = _generator()
+    centres, normals, areas, truth, _ = head
+    found, _ = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    ax, y, z = np.abs(centres[:, 0]), centres[:, 1], centres[:, 2]
+    ex, _, ez = gen.EYE_CENTRE
+    _, zb, half = gen.brow_arc(ax)
+    over = (np.abs(ax - ex) < 0.01) & (y < -0.05) & (truth >= 0)  # the truth's skin over the eye
+    band = over & (z > ez + 0.0155) & (z < zb - half - 0.001)
+    brow = over & (np.abs(z - zb) < 0.5 * half)
+    assert band.sum() > 10 and brow.sum() > 10
+    eyelid, cheek = regions.REGIONS.index("eyelid"), regions.REGIONS.index("cheek")
+    forehead = regions.REGIONS.index("forehead")
+    for labels in (truth, found):
+        assert not (labels[band] == cheek).any()
+        assert (labels[band] == eyelid).mean() > 0.7
+        assert (labels[brow] == forehead).mean() > 0.7
+
+
+def test_the_lower_lip_stays_within_the_mouths_corners(head, head_pairs):
+    """The lower lip ends at the mouth's corners, on the generated head (the corners from the
+    generator's own mouth slit, ``make_head.MOUTH_SLIT_RADII``; truth and regions found) and on
+    the hard scans (the corners where the mouth's slit found on them ends), 3 mm of margin."""
+    gen = _generator()
+    centres, normals, areas, truth, _ = head
+    found, frame = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    lower = regions.REGIONS.index("lower_lip")
+    corner = np.array([[gen.MOUTH_SLIT_RADII[0], gen.MOUTH[1], gen.MOUTH_Z]])
+    corner_cm = frame.template_cm(corner)[0][0]
+    x = frame.template_cm(centres)[0]
+    assert x[truth == lower].max() < corner_cm + 0.15
+    assert x[found == lower].max() < corner_cm + 0.3
+    for seed in (0, 1, 2, 3, 5):
+        positions, _, corners = meshtag.hard_scan("head", seed=seed, faces=20000)
+        c, n, a = triangles(positions, corners)
+        found, frame = regions.find_regions(c, n, a, up=[0.0, 0.0, 1.0])
+        x = frame.template_cm(c)[0]
+        assert frame.slit.sum() >= 10, seed
+        assert x[found == lower].max() < x[frame.slit].max() + 0.3, seed
+
+
+def _border_over_fit(cm, tris, labels, pairs_of_labels) -> tuple[float, float]:
+    """The mesh edges between faces of the label pairs ``pairs_of_labels``, per side of the
+    head: their length in the side view (template cm, up against forward) and the length of
+    a cubic fit ``up(forward)`` through their midpoints over the same span, each summed."""
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    face = np.tile(np.arange(len(tris)), 3)
+    e = np.sort(e, 1)
+    key = e[:, 0] * (len(cm) + 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, face, e = key[order], face[order], e[order]
+    same = key[1:] == key[:-1]
+    la, lb, e = labels[face[:-1][same]], labels[face[1:][same]], e[:-1][same]
+    border = fit = 0.0
+    for first, second in pairs_of_labels:
+        sel = ((la == first) & (lb == second)) | ((la == second) & (lb == first))
+        for side in (-1.0, 1.0):
+            p0, p1 = cm[e[sel, 0]], cm[e[sel, 1]]
+            mid = 0.5 * (p0 + p1)
+            keep = np.sign(mid[:, 0]) == side
+            if keep.sum() < 6:
+                continue
+            border += np.linalg.norm((p1 - p0)[keep][:, 1:], axis=1).sum()
+            coef = np.polyfit(mid[keep, 2], mid[keep, 1], 3)
+            zs = np.linspace(mid[keep, 2].min(), mid[keep, 2].max(), 400)
+            fit += np.hypot(np.diff(zs), np.diff(np.polyval(coef, zs))).sum()
+    return border, fit
+
+
+def test_the_jaws_borders_on_the_hard_scans_follow_a_smooth_curve():
+    """The cheek / jaw and jaw / not-skin borders on the hard scans (seeds 0-3 and 5, their
+    faces 0.3-1 cm triangles on a noisy surface): their length is at most 1.95 times that of
+    a smooth (cubic) fit through them, all summed. Measured 1.84 with the borders' cleaning
+    (``regions.smoothed_borders``) and the skin split decided on a smoothed field
+    (``regions._split_field``); 2.15 with the fronts' meeting and per-face labels as grown."""
+    names = regions.REGIONS
+    jaw, cheek = names.index("jaw"), names.index("cheek")
+    border = fit = 0.0
+    for seed in (0, 1, 2, 3, 5):
+        positions, _, corners = meshtag.hard_scan("head", seed=seed, faces=20000)
+        tris = np.asarray(corners, np.int64).reshape(-1, 3)
+        t = positions[tris]
+        tris = tris[np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1) > 0]
+        c, n, a = triangles(positions, corners)
+        pairs = regions.face_adjacency(np.arange(0, 3 * len(tris) + 1, 3), tris.ravel())
+        found, frame = regions.find_regions(c, n, a, up=[0.0, 0.0, 1.0], pairs=pairs)
+        rel = np.asarray(positions, np.float64) - frame.nose_tip
+        sx, sy, sz = frame.cm_per_unit()
+        cm = np.stack([(rel @ frame.lateral) * sx, (rel @ frame.up) * sy,
+                       (rel @ frame.forward) * sz], axis=1)  # fmt: skip
+        b, f = _border_over_fit(cm, tris, found, ((cheek, jaw), (jaw, -1)))
+        border, fit = border + b, fit + f
+    print(f"jaw borders over their smooth fit: {border / fit:.3f}")
+    assert fit > 20.0
+    assert border / fit < 1.95
+
+
+def test_the_skin_behind_the_eyeballs_is_no_facial_skin(head, head_pairs):
+    """The generated head's skin dips behind its eyeballs (inside ``make_head.EYE_RADIUS`` of
+    an eye's centre): hidden, so no region; the lids round the eyeballs keep theirs."""
+    gen = _generator()
+    centres, normals, areas, truth, _ = head
+    found, _ = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    ex, ey, ez = gen.EYE_CENTRE
+    skin = np.flatnonzero(truth >= 0).max() + 1  # the eyeballs' faces come after the skin's
+    ball = np.linalg.norm(np.abs(centres[:skin]) - [ex, -ey, ez], axis=1) < gen.EYE_RADIUS
+    assert ball.sum() > 50
+    assert (found[:skin][ball] < 0).mean() > 0.98
+    lids = truth == regions.REGIONS.index("eyelid")
+    assert (found[lids] == regions.REGIONS.index("eyelid")).mean() > 0.85
+
+
+def test_the_temples_lower_border_follows_the_zygomatic_arch(head, head_pairs):
+    """The temple / cheek border, in the generated head's truth (its own curves in the
+    generator's space, ``make_head.face_labels``; no code of ``addon/regions.py``) and as
+    found, rises from the orbit's outer rim back along the arch: the border's lowest faces
+    (its 10 % quantile) in the back third of its run lie 3 mm or more above those in its
+    front third (a box's border, ``z > 0.104``, is level)."""
+    centres, normals, areas, truth, _ = head
+    found, _ = regions.find_regions(centres, normals, areas, pairs=head_pairs)
+    temple, cheek = regions.REGIONS.index("temple"), regions.REGIONS.index("cheek")
+    a, b = head_pairs[:, 0], head_pairs[:, 1]
+    for labels in (truth, found):
+        meet = ((labels[a] == temple) & (labels[b] == cheek)) | (
+            (labels[a] == cheek) & (labels[b] == temple)
+        )
+        faces = np.unique(np.r_[a[meet], b[meet]])
+        y, z = centres[faces, 1], centres[faces, 2]
+        front, back = np.quantile(y, [1 / 3, 2 / 3])
+        assert len(faces) > 30
+        rise = np.quantile(z[y > back], 0.1) - np.quantile(z[y < front], 0.1)
+        print(f"the temple's lower border rises {rise * 1000:.1f} mm")
+        assert rise > 0.0015  # measured 1.8 mm in the truth and as found, -1.2 to -1.5 before
+
+
+def test_the_generators_truth_is_its_own():
+    """``truth_region`` is drawn by the generator alone: ``make_head.py`` imports nothing of
+    the add-on (its regions' names are checked against ``skin.REGIONS`` by ``test_head``)."""
+    from conftest import FIXTURES
+
+    source = (FIXTURES / "make_head.py").read_text().splitlines()
+    imports = [line for line in source if line.lstrip().startswith(("import ", "from "))]
+    assert imports and not [line for line in imports if "addon" in line or "regions" in line]
