@@ -192,7 +192,7 @@ FAT = (0.80, 0.56, 0.17)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
-BLISTER = (0.90, 0.64, 0.42)  # the base through a film of serum
+BLISTER = (0.92, 0.62, 0.48)  # serum: over a fifth of the base, the base through a film of it
 SHEET = (0.74, 0.68, 0.62, 1.0)  # peeling dead epidermis: greyish-white, translucent
 CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
@@ -628,7 +628,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 19
+VERSION = 20
 
 
 def _template():
@@ -798,24 +798,32 @@ def _template():
     # varied size, not an even cobblestone)
     blis_node = b.node("ShaderNodeTexVoronoi", "blister cells", feature="F1")
     b.link(tex_uv, blis_node.inputs["Vector"])
-    blis_node.inputs["Scale"].default_value = 6.0
+    # large cells, under half of them blistered: a handful on a level-6 burn (at scale 6 with
+    # four in five cells blistered they packed the bed like frogspawn)
+    blis_node.inputs["Scale"].default_value = 5.0
     blis = blis_node.outputs["Distance"]
     blis_cell = b.node("ShaderNodeSeparateColor")
     b.link(blis_node.outputs["Color"], blis_cell.inputs[0])
     blis_noise = b.noise(tex_uv, 3.0, 2.0, "blister noise")
-    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.22, 0.34), P["p_blister"])
-    blis_on = b.math("MULTIPLY", blis_on, b.ramp(blis_cell.outputs[1], 0.2, 0.3))
-    size = b.math("ADD", 0.4, b.math("MULTIPLY", blis_cell.outputs[0], 0.3))
+    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.05, 0.15), P["p_blister"])
+    blis_on = b.math("MULTIPLY", blis_on, b.ramp(blis_cell.outputs[1], 0.34, 0.39))
+    # each blister's size from its cell: from a small bleb to one filling its cell
+    size = b.math("ADD", 0.3, b.math("MULTIPLY", blis_cell.outputs[0], 0.45))
     blis = b.math("DIVIDE", blis, b.math("DIVIDE", size, 0.46))  # 0.46 on its foot
     blis_f = b.math("MULTIPLY", b.ramp(blis, 0.46, 0.34), blis_on, name="blister")
-    # a blister is a dome of clear fluid under a thin roof: the moist base shows through it,
-    # a little yellower (the serum); raised as a smooth dome from the cell's centre (the bump
-    # below), glossy (a highlight on each dome), translucent (subsurface through the fluid)
+    # a blister is a dome of clear fluid under a thin roof: the moist pink-red base shows
+    # through it, a little paler and yellower (the serum, ``p_blister_col`` over a fifth of
+    # it: an opaque beige read as frogspawn); raised as a smooth dome from the cell's centre
+    # (the bump below), glossy (a highlight on each dome), and pale round its edge, where the
+    # roof lifts off the base (the white of the separated epidermis)
     r = b.math("DIVIDE", blis, 0.46)
     dome = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", r, r)), 0.0)
     dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
     dome = b.math("MULTIPLY", dome, blis_on)
-    col = b.mix(b.math("MULTIPLY", blis_f, 0.7), col, P["p_blister_col"])
+    col = b.mix(b.math("MULTIPLY", blis_f, 0.2), col, P["p_blister_col"])
+    lift = b.math("MULTIPLY", b.ramp(r, 0.6, 0.85), blis_f)
+    lift = b.math("MULTIPLY", lift, b.ramp(sheet_noise, 0.3, 0.45), name="blister rims")
+    col = b.mix(b.math("MULTIPLY", lift, 0.55), col, (0.86, 0.74, 0.66, 1.0))
     # the roof's torn edge: a soft greyish-white fringe of peeling sheets round some
     ring = b.math("MULTIPLY", b.ramp(blis, 0.38, 0.46), b.ramp(blis, 0.62, 0.52))
     ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(sheet_noise, 0.35, 0.55)))
@@ -953,7 +961,7 @@ def _template():
     rough = b.fmix(m_open, 0.5, rough)
     wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", wet_bed, 0.4))
     coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
-    sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
+    sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.4)))
     # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
     sss = b.fmix(b.math("MULTIPLY", P["p_scar"], m_open), sss, 0.15)
     # the bed's relief: broad undulations (a fine grain would glitter where the bed is wet)

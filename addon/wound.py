@@ -424,7 +424,7 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
 # Displace modifier, ``W_swell``, on the band outside the outline): facial oedema round a fresh
 # wound stands a few mm proud of the skin (at 0.5 mm it did not show in a close-up render);
 # the ages not named here do not swell (the oedema is gone once the wound scabs).
-SWELL_MM = {"fresh": 2.5, "clotted": 1.5}
+SWELL_MM = {"fresh": 1.5, "clotted": 0.9}
 
 
 def swell_scene_units(obj, s: Settings) -> float:

@@ -730,23 +730,27 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert (sizes >= 15).sum() >= 3, f"blister domes: {sorted(sizes)[-5:]}"
     share = blister.sum() / core.sum()
     assert 0.08 < share < 0.6, f"blisters cover {share:.0%}"
-    # fluid under a glossy roof: paler and yellower than the base, smooth
+    # clear fluid under a thin glossy roof: the base shows through, a little yellower (the
+    # serum; an opaque beige roof, paler and far yellower, read as frogspawn: the
+    # translucency is ``test_a_fresh_partial_burn_has_a_handful_of_large_translucent_blisters``)
     base = core & ~dilate(blister, 2)
-    assert np.median(lum[blister]) > np.median(lum[base]) + 5.0
     hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))  # 0 red, 90 yellow
-    assert np.median(hue[blister]) > np.median(hue[base]) + 8.0, "the blisters are not yellower"
+    yellower = np.median(hue[blister]) - np.median(hue[base])
+    assert 2.0 < yellower < 20.0, f"the blisters' hue is {yellower:.1f} degrees off the base's"
     rough = nt.nodes["bsdf"].inputs["Roughness"].links[0].from_socket
     roughness = emitted(tmp_path, "rough", rough)[..., 0]
     assert np.median(roughness[erode(blister, 1)]) < 0.15, "the blister roofs are not glossy"
     # peeling epidermis: pale shreds, most of them round the blisters' edges or the margin
-    pale = core & (lum > 70.0) & (chroma < 30.0)
+    # (the glossy highlights on the domes' tops are the roofs', not shreds)
+    pale = core & (lum > 70.0) & (chroma < 30.0) & ~erode(blister, 2)
     assert pale.mean() > 0.0 and 0.01 < pale.sum() / core.sum() < 0.3
-    edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 5)
+    edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 10)  # (the peel band)
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
     # in soft sheets, not scattered white specks like confetti
     sheets = components(pale)
+    # (with a handful of blisters, the wet base's glints are a larger part of the pale pixels)
     specks = sheets[sheets <= 6].sum() / pale.sum()
-    assert specks < 0.25, f"confetti: {specks:.0%} of the pale epidermis in specks of <= 6 px"
+    assert specks < 0.3, f"confetti: {specks:.0%} of the pale epidermis in specks of <= 6 px"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
     # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
@@ -1059,3 +1063,30 @@ def test_a_scabbed_deep_wound_has_a_thin_soft_halo_not_a_dark_smudge(wound, tmp_
     dark = outside & (c_a[..., 0] < c_b[..., 0] - 4.0)
     share = dark.sum() / inside.sum()
     assert share < 0.35, f"a dark smudge round the wound: {share:.0%} of its area"
+
+
+def test_a_fresh_partial_burn_has_a_handful_of_large_translucent_blisters(wound, tmp_path):
+    """Not frogspawn: a level-6 partial burn raises a handful of blisters of varied size, each
+    a thin glossy roof over clear fluid, through which the pink-red base shows (the blister's
+    albedo keeps most of the base's redness, not an opaque beige), with a pale rim where the
+    roof lifts off the base (the albedo paler at a blister's edge than at its top). Measured on
+    the blister cover (``blister`` > 0.5) and the flat albedo (the BSDF's base colour)."""
+    _, _, inside, _ = look_of(tmp_path, "burn_partial", aspect=1.0)
+    nt = bpy.data.materials["Wound"].node_tree
+    core = erode(inside, 2)
+    blister = emitted(tmp_path, "blister", nt.nodes["blister"].outputs[0])[..., 0] > 0.5
+    blister &= core
+    sizes = np.sort(components(blister))
+    domes = sizes[sizes >= 15]
+    assert 2 <= len(domes) <= 6, f"{len(domes)} blisters (sizes {sizes[-10:]})"
+    assert domes.max() > 2.0 * domes.min(), f"blisters of one size: {domes}"
+    assert np.median(domes) > 0.015 * core.sum(), f"small blisters: {domes} in {core.sum()} px"
+    albedo = nt.nodes["bsdf"].inputs["Base Color"].links[0].from_socket
+    c = lab(display(emitted(tmp_path, "albedo", albedo)))
+    base = core & ~dilate(blister, 2)
+    red = np.median(c[..., 1][erode(blister, 2)]) / np.median(c[..., 1][base])
+    assert red > 0.72, f"opaque blisters: {red:.0%} of the base's a*"
+    rim = blister & ~erode(blister, 2)
+    top = erode(blister, 3)
+    paler = np.median(c[..., 0][rim]) - np.median(c[..., 0][top])
+    assert paler > 3.0, f"no pale rim where the roof lifts: {paler:.1f} L*"
