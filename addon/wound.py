@@ -433,16 +433,22 @@ def swell_scene_units(obj, s: Settings) -> float:
 
 
 def swell_weights(vlev, L: int, mask, halo) -> np.ndarray:
-    """Per wound vertex, the raise fraction of the halo band outside the outline: a soft ridge
-    ``4 h (1 - h) (1 - mask)`` of the halo weight ``h`` (1 at the outline, falling off outward),
-    so the raise is 0 at the wound's margin, whole half-way out and 0 again where the halo
-    ends; 0 on the outermost level (the footprint's rim stays where it is); in steps of
-    1/WEIGHT_STEPS like the depth."""
+    """Per wound vertex, the raise fraction of the halo band outside the outline: the oedema
+    ``smoothstep((h - SWELL_FROM) / (1 - SWELL_FROM)) (1 - mask)`` of the halo weight ``h`` (1
+    at the outline, falling off outward), so the skin is raised most just outside the margin
+    and falls off smoothly to 0 while the halo is still strong (a ridge ``4 h (1 - h)`` reached
+    the halo's outer end, where the chart box cuts it, and raised a square plateau on a grid);
+    0 inside the outline and on the outermost level (the footprint's rim stays where it is);
+    in steps of 1/WEIGHT_STEPS like the depth."""
     h = np.asarray(halo, dtype=np.float64)
-    band = 4.0 * h * (1.0 - h) * (1.0 - np.asarray(mask, dtype=np.float64))
+    band = shape.smoothstep((h - SWELL_FROM) / (1.0 - SWELL_FROM))
+    band = band * (1.0 - np.asarray(mask, dtype=np.float64))
     band[np.asarray(vlev) >= L] = 0.0
     steps = skin.WEIGHT_STEPS
     return (np.round(np.clip(band, 0.0, 1.0) * steps) / steps).astype(np.float32)
+
+
+SWELL_FROM = 0.4  # the halo weight below which the skin is not swollen
 
 
 def look_weights(vlev, L: int, rim, vuv, s: Settings):
