@@ -39,6 +39,9 @@ AGES = skin.AGES
 # patches of intact skin left inside the outline (an abrasion's patchy epidermis loss);
 # ``rim``: the pale cut epidermis just inside the outline (cuts; none round an abrasion or a
 # burn); ``waxy``: waxy white-tan patches in an eschar; ``fray``: how ragged the margin is.
+# Full burns only (0, 1 or absent elsewhere): ``zone``, the partial-thickness zone round the
+# eschar (pink-red, peeling; a hard dark disc in a red ring without it); ``halo_sat``, how
+# saturated its hyperaemia is; ``blotch``, how uneven.
 TYPES = {
     "abrasion": {
         "dermis": (0.66, 0.07, 0.05),
@@ -129,11 +132,14 @@ TYPES = {
         "sss": 0.0,
         "bump": 0.5,
         "wet": 0.0,
-        "peel": 0.3,
+        "peel": 0.15,
         "island": 0.0,
         "rim": 0.0,
         "waxy": 1.0,
         "fray": 0.5,
+        "zone": 1.0,
+        "halo_sat": 0.5,
+        "blotch": 0.75,
     },
 }
 
@@ -231,6 +237,7 @@ def look(
     bruise = HALO_BRUISE.get(wound_type, 0.0)
     ery, bru = ERYTHEMA.get(age, ERYTHEMA["fresh"]), BRUISE.get(age, BRUISE["fresh"])
     tint = tuple(e + bruise * (b - e) for e, b in zip(ery[0], bru[0], strict=True))
+    tint = tuple(1.0 - t.get("halo_sat", 1.0) * (1.0 - c) for c in tint)
     strength = ery[1] + bruise * (bru[1] - ery[1])
     grow = shape.HALO.get(wound_type, 0.1) * min(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
@@ -278,6 +285,8 @@ def look(
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
         "p_rim": t["rim"] * (1.0 - a["scar"]),
         "p_waxy": t["waxy"] * (1.0 - a["scar"]),
+        "p_zone": t.get("zone", 0.0) * (1.0 - a["scar"]),
+        "p_blotch": t.get("blotch", 0.0) * (1.0 - a["scar"]),
         "p_fray": t["fray"] * (1.0 - 0.5 * a["scar"]),
         # a scar's margin blends softly into the skin; its fine lines run along the angle
         "p_soft": 0.06 + 0.16 * a["scar"],
@@ -628,7 +637,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 20
+VERSION = 21
 
 
 def _template():
@@ -858,20 +867,32 @@ def _template():
                   b.math("ADD", b.math("MULTIPLY", jitter, 1.6), 0.275))  # fmt: skip
     tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 0.6))
     leather = b.mix(b.ramp(tone, 0.15, 0.85), (0.11, 0.058, 0.028, 1.0), (0.026, 0.023, 0.021, 1.0))
-    col = b.mix(P["p_eschar"], col, leather)
+    # round the eschar, the partial-thickness zone (``p_zone``): a band of moist pink-red dermis
+    # just inside the outline, of uneven width (0 to half the radius, by a coarse noise), where
+    # the eschar, its char, fissures and waxy areas give way (peeling sheets over it, above)
+    zone_noise = b.noise(tex_uv, 5.0, 3.0, "zone noise")
+    reach_in = b.math("ADD", m_in, b.math("MULTIPLY", b.math("SUBTRACT", zone_noise, 0.5), 0.6))
+    zone_f = b.math("MULTIPLY", b.ramp(reach_in, 1.0, 0.66), P["p_zone"], name="partial zone")
+    keep = b.math("SUBTRACT", 1.0, zone_f)
+    zone_col = b.mix(
+        b.math("MULTIPLY", bed_noise, 0.6), (0.70, 0.26, 0.20, 1.0), (0.56, 0.15, 0.12, 1.0)
+    )
+    col = b.mix(zone_f, col, zone_col)
+    col = b.mix(b.math("MULTIPLY", P["p_eschar"], keep), col, leather)
     # waxy areas: few, soft-edged, dull yellow-tan (coagulated dermis), not white specks
     waxy_noise = b.noise(tex_uv, 5.0, 2.0, "waxy noise")
     waxy_field = b.math("ADD", waxy_noise, b.math("MULTIPLY", jitter, 0.3))
     waxy_f = b.weight(waxy_field, 0.57, 0.69, b.math("MULTIPLY", P["p_waxy"], 0.85))
-    col = b.mix(waxy_f, col, (0.40, 0.33, 0.22, 1.0))
+    waxy_f = b.math("MULTIPLY", waxy_f, keep)
+    col = b.mix(waxy_f, col, (0.34, 0.27, 0.16, 1.0))  # (0.40, 0.33, 0.22: a grey patch lit)
     # the fissures: thin, dark, broken where the coarse noise is low
-    crack = b.weight(plates, 0.045, 0.0, P["p_eschar"])
+    crack = b.weight(plates, 0.045, 0.0, b.math("MULTIPLY", P["p_eschar"], keep))
     crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), True, "fissures")
     col = b.mix(crack, col, (0.018, 0.010, 0.008, 1.0))
     # charred patches: soft-edged, from the coarse noise and the plates' shades
     char_field = b.math("ADD", b.math("MULTIPLY", plate_shade.outputs[0], 0.3),
                         b.math("ADD", b.math("MULTIPLY", jitter, 2.2), 0.35))  # fmt: skip
-    char_f = b.weight(char_field, 0.55, 0.85, P["p_char"])
+    char_f = b.weight(char_field, 0.5, 0.8, b.math("MULTIPLY", P["p_char"], keep))
     col = b.mix(char_f, col, P["p_char_col"])
 
     # age: granulation (beefy red, granular), scar (pale pink, from the skin colour, with fine
@@ -941,6 +962,13 @@ def _template():
     halo = b.math("MULTIPLY", halo, b.ramp(r4, hi**4, lo**4))
     halo = b.math("MULTIPLY", halo, b.ramp(halo_raw, 0.0, 0.04))
     halo = b.math("MULTIPLY", halo, b.ramp(islands, 0.25, 0.75, 0.65, 1.0), clamp=True)
+    # a full burn's hyperaemia: uneven, in blotches (``p_blotch``), not a uniform ring
+    blotch = b.ramp(b.noise(tex_uv, 4.0, 2.0, "halo blotches"), 0.32, 0.62)
+    halo = b.math(
+        "MULTIPLY",
+        halo,
+        b.math("SUBTRACT", 1.0, b.math("MULTIPLY", P["p_blotch"], b.math("SUBTRACT", 1.0, blotch))),
+    )
     halo = b.math("MULTIPLY", halo, P["p_halo"], name="halo cover")
     halo_col = b.mix(1.0, skin_col, P["p_halo_tint"], "MULTIPLY")
     colour = b.mix(m_open, halo_col, col, name="wound colour")
@@ -955,6 +983,7 @@ def _template():
     wet_rough = b.math("MAXIMUM", b.math("MULTIPLY", P["p_rough"], 0.45), 0.25)
     rough = b.fmix(wet_bed, P["p_rough"], wet_rough)
     rough = b.fmix(wet_pool, rough, 0.25)
+    rough = b.fmix(zone_f, rough, 0.65)  # the zone: moist, not wet (no blood, no coat)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
     rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
@@ -968,7 +997,9 @@ def _template():
     height = b.math("MULTIPLY", pool_noise, depth)
     # the eschar's plates: each raised by its own amount, split by the cracks
     plate_h = b.math("ADD", char_noise, b.math("MULTIPLY", plate_shade.outputs[2], 0.5))
-    relief = b.math("SUBTRACT", b.math("MULTIPLY", plate_h, P["p_eschar"]), crack)
+    relief = b.math(
+        "SUBTRACT", b.math("MULTIPLY", plate_h, b.math("MULTIPLY", P["p_eschar"], keep)), crack
+    )
     relief = b.math("SUBTRACT", relief, b.math("MULTIPLY", stria_f, 0.8))
     relief = b.math("ADD", relief, b.math("MULTIPLY", ring, 0.6))
     height = b.math("ADD", height, relief)

@@ -422,9 +422,10 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
 
 # The swelling of a fresh wound's halo band, in mm of raise where the halo is whole (a second
 # Displace modifier, ``W_swell``, on the band outside the outline): facial oedema round a fresh
-# wound stands a few mm proud of the skin (at 0.5 mm it did not show in a close-up render);
+# wound stands proud of the skin (at 0.5 mm it did not show in a close-up render; at 1.25 mm and
+# more the raised margin moved the halo's rendered fall-off, test_look's halo test, off);
 # the ages not named here do not swell (the oedema is gone once the wound scabs).
-SWELL_MM = {"fresh": 1.5, "clotted": 0.9}
+SWELL_MM = {"fresh": 1.0, "clotted": 0.6}
 
 
 def swell_scene_units(obj, s: Settings) -> float:
@@ -434,14 +435,16 @@ def swell_scene_units(obj, s: Settings) -> float:
 
 def swell_weights(vlev, L: int, mask, halo) -> np.ndarray:
     """Per wound vertex, the raise fraction of the halo band outside the outline: the oedema
-    ``smoothstep((h - SWELL_FROM) / (1 - SWELL_FROM)) (1 - mask)`` of the halo weight ``h`` (1
-    at the outline, falling off outward), so the skin is raised most just outside the margin
-    and falls off smoothly to 0 while the halo is still strong (a ridge ``4 h (1 - h)`` reached
+    ``smoothstep((h - SWELL_FROM) / (0.8 - SWELL_FROM)) (1 - 0.4 smoothstep((h - 0.8) / 0.2))
+    (1 - mask)`` of the halo weight ``h`` (1 at the outline, falling off outward), so the skin
+    is raised most a little outside the margin (at ``h`` 0.8; 0.6 of that at the margin) and
+    falls off smoothly to 0 while the halo is still strong (a ridge ``4 h (1 - h)`` reached
     the halo's outer end, where the chart box cuts it, and raised a square plateau on a grid);
     0 inside the outline and on the outermost level (the footprint's rim stays where it is);
     in steps of 1/WEIGHT_STEPS like the depth."""
     h = np.asarray(halo, dtype=np.float64)
-    band = shape.smoothstep((h - SWELL_FROM) / (1.0 - SWELL_FROM))
+    band = shape.smoothstep((h - SWELL_FROM) / (0.8 - SWELL_FROM))
+    band = band * (1.0 - 0.4 * shape.smoothstep((h - 0.8) / 0.2))  # the margin itself less
     band = band * (1.0 - np.asarray(mask, dtype=np.float64))
     band[np.asarray(vlev) >= L] = 0.0
     steps = skin.WEIGHT_STEPS

@@ -726,7 +726,7 @@ def test_a_type_change_rewrites_what_the_type_decides(suzanne, bridge, wound, mo
 
 def test_a_fresh_wound_raises_its_halo_band_and_a_scab_does_not(suzanne, wound):
     """The halo band outside the outline is raised along the normal by ``W_swell`` times the
-    age's swelling (fresh 1.5 mm, clotted 0.9 mm, later ages none): a second Displace
+    age's swelling (fresh 1 mm, clotted 0.6 mm, later ages none): a second Displace
     modifier, applied with Apply Wound and removed with the wound."""
     bpy.context.scene.unit_settings.scale_length = 0.01  # 1 unit = 1 cm
     seed = suzanne["seed_face"]
@@ -739,7 +739,7 @@ def test_a_fresh_wound_raises_its_halo_band_and_a_scab_does_not(suzanne, wound):
     depth = group_weights(suzanne, "Wound_depth")
     band = np.array(sorted(v for v, x in swell.items() if x > 0 and depth.get(v, 0.0) == 0.0))
     assert len(band) > 10
-    height = {v: swell[v] * 1.5e-3 / 0.01 for v in band.tolist()}  # scene units
+    height = {v: swell[v] * 1.0e-3 / 0.01 for v in band.tolist()}  # scene units
     moved = evaluated_positions(suzanne) - base
     np.testing.assert_allclose(
         np.linalg.norm(moved[band], axis=1), [height[v] for v in band.tolist()], atol=1e-6

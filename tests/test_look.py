@@ -686,11 +686,13 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     plate = leather & ~dilate(fissure, 1)
     dark = np.median(lum[plate]) - np.median(lum[fissure])
     assert dark > 4.0, f"the fissures are {dark:.1f} L* darker than the plates"
-    # the eschar fills its footprint: no ring round a lighter centre
+    # the eschar fills its footprint: no dark ring round a lighter centre (its margin shades
+    # through the lighter partial-thickness zone:
+    # ``test_a_full_burn_shades_through_a_partial_zone_into_an_uneven_muted_hyperaemia``)
     centre = erode(inside, 8)
     margin = core & ~erode(inside, 6)
     lighter = np.median(lum[centre]) - np.median(lum[margin])
-    assert abs(lighter) < 8.0, f"a ring: the centre is {lighter:.1f} L* lighter than the margin"
+    assert lighter < 8.0, f"a ring: the centre is {lighter:.1f} L* lighter than the margin"
     # irregular plates, not an even cobblestone: at the scale of a few plates (a 9-pixel box
     # blur) the eschar still varies, in broad soft patches of char, leather and waxy tan (an
     # even eschar spreads ~2 L*)
@@ -1090,3 +1092,23 @@ def test_a_fresh_partial_burn_has_a_handful_of_large_translucent_blisters(wound,
     top = erode(blister, 3)
     paler = np.median(c[..., 0][rim]) - np.median(c[..., 0][top])
     assert paler > 3.0, f"no pale rim where the roof lifts: {paler:.1f} L*"
+
+
+def test_a_full_burn_shades_through_a_partial_zone_into_an_uneven_muted_hyperaemia(wound, tmp_path):
+    """Not a hard dark disc in a bright red ring: the eschar's margin shades through a
+    partial-thickness zone (a band just inside the outline, lighter and redder than the
+    eschar's centre), and the zone of hyperaemia round it is uneven and less saturated (its
+    chroma raised little over the skin's, its ΔE to the unwounded skin varying round it)."""
+    before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
+    c_b, c_a = lab(display(before)), lab(display(after))
+    band = inside & ~erode(inside, 4)
+    centre = erode(inside, 8)
+    redness = np.median(c_a[..., 1][band])
+    assert redness > 15.0, f"the margin is eschar, not a pink-red partial zone: a* {redness:.1f}"
+    lighter = np.median(c_a[..., 0][band]) - np.median(c_a[..., 0][centre])
+    assert lighter > 15.0, f"a dark disc to its edge: the margin {lighter:.1f} L* over the centre"
+    ring = dilate(inside, 10) & ~dilate(inside, 2)
+    chroma = np.hypot(c_a[..., 1], c_a[..., 2]) - np.hypot(c_b[..., 1], c_b[..., 2])
+    assert np.median(chroma[ring]) < 12.0, f"a saturated ring: C* +{np.median(chroma[ring]):.1f}"
+    de = delta_e(display(before), display(after))[ring]
+    assert de.std() / de.mean() > 0.33, f"a uniform ring: ΔE varies {de.std() / de.mean():.2f}"
