@@ -194,7 +194,7 @@ HALO_BRUISE = {"abrasion": 0.5, "laceration": 0.25, "deep": 0.85, "burn_partial"
 
 # a burn's crust: an eschar's dark, a partial burn's serous crust amber-brown
 BURN_CRUST = {"burn_full": (0.10, 0.05, 0.03), "burn_partial": (0.30, 0.13, 0.045)}
-FAT = (0.80, 0.56, 0.17)
+FAT = (0.84, 0.66, 0.36)  # pale yellow (0.80, 0.56, 0.17 read as an orange paint)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
@@ -210,6 +210,10 @@ BLISTER_MM = 1.5  # a blister's height at its top
 INFLAMED_BAND = 0.12
 DERMIS_BLEND = 0.12
 FAT_BLEND = 0.08
+# how far below the dermis-fat boundary (as a fraction of the centre depth) the fat lobules show:
+# in the bed's depth, not in its walls (from the boundary on, they ringed a deep wound's
+# crater as yellow flecks)
+FAT_DEPTH = 0.3
 
 
 def thresholds(region: str, wound_type: str) -> dict[str, tuple[float, float]]:
@@ -222,7 +226,7 @@ def thresholds(region: str, wound_type: str) -> dict[str, tuple[float, float]]:
         "inflamed": (0.0, INFLAMED_BAND),
         "dermis": (d0, d0 + DERMIS_BLEND),
         # f0 >= 1 (abrasions, partial burns): the fat never shows
-        "fat": (f0, f0 + FAT_BLEND),
+        "fat": (f0 + FAT_DEPTH, f0 + FAT_DEPTH + FAT_BLEND),
     }
 
 
@@ -637,7 +641,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 21
+VERSION = 22
 
 
 def _template():
@@ -766,10 +770,31 @@ def _template():
     # whole slit, and a pale band across it broke the tip off as a dash
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(tips, 0.15, 0.45))
     col = b.mix(rim_f, col, epi)
-    lob = b.voronoi(tex_uv, 22.0, "DISTANCE_TO_EDGE", "lobules")
-    lobule = b.mix(b.ramp(lob, 0.02, 0.12), P["p_septa"], P["p_fat"])
+    # fat lobules in the bed's depth: rounded, of varied size (each cell's own radius), pale
+    # yellow and lighter at their tops, glistening (roughness and coat below), in a net of red
+    # septa, and partly veiled by a thin pink-white fascia and stained by blood (pools cover
+    # them below); a flat yellow by a cell edge's distance read as paint flecks
+    lob_node = b.node("ShaderNodeTexVoronoi", "lobules", feature="F1")
+    b.link(tex_uv, lob_node.inputs["Vector"])
+    lob_node.inputs["Scale"].default_value = 10.0
+    lob_cell = b.node("ShaderNodeSeparateColor")
+    b.link(lob_node.outputs["Color"], lob_cell.inputs[0])
+    lob_r = b.math("DIVIDE", lob_node.outputs["Distance"],
+                   b.math("ADD", 0.38, b.math("MULTIPLY", lob_cell.outputs[0], 0.22)))  # fmt: skip
+    lobe = b.ramp(lob_r, 1.0, 0.8)  # 1 inside a lobule, 0 on the septa
+    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.93, 0.84, 0.62, 1.0))
+    fat_col = b.mix(b.math("MULTIPLY", bed_noise, 0.2), fat_col, (0.55, 0.16, 0.10, 1.0))
+    fascia = b.ramp(sheet_noise, 0.5, 0.62)
+    fat_col = b.mix(b.math("MULTIPLY", fascia, 0.45), fat_col, (0.72, 0.44, 0.40, 1.0))
+    lobule = b.mix(lobe, P["p_septa"], fat_col)
     f_fat = b.ramp(depth, 2.0, 2.1, name="fat")
     col = b.mix(f_fat, col, lobule)
+    fat_f = b.math(
+        "MULTIPLY",
+        b.math("MULTIPLY", f_fat, lobe),
+        b.math("SUBTRACT", 1.0, P["p_scar"]),
+        name="fat cover",
+    )
 
     # abrasion: parallel striae along the angle (bands across the chart's v, wavy, broken
     # into strokes of varied length), deeper and darker red; pinpoint bleeding (a few of the
@@ -924,6 +949,12 @@ def _template():
     fill = b.math("MULTIPLY", depth, b.math("MULTIPLY", P["p_blood"], 0.7))
     pool = b.ramp(b.math("ADD", pool_noise, fill), 0.6, 0.7)
     pool = b.math("MULTIPLY", pool, b.math("MULTIPLY", P["p_blood"], 2.0), clamp=True)
+    # the fat lobules' tops stand out of the pooled blood (the septa between them stay under it)
+    pool = b.math(
+        "MULTIPLY",
+        pool,
+        b.math("SUBTRACT", 1.0, b.math("MULTIPLY", b.ramp(lob_r, 0.9, 0.6), f_fat)),
+    )
     blood_col = b.mix(P["p_dry"], P["p_blood_col"], P["p_crust_col"])
     col = b.mix(pool, col, blood_col)
     # a drying abrasion's bed between its crusts: serous, yellower and paler
@@ -986,10 +1017,12 @@ def _template():
     rough = b.fmix(zone_f, rough, 0.65)  # the zone: moist, not wet (no blood, no coat)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
+    rough = b.fmix(fat_f, rough, 0.26)  # glistening fat (its coat), not a mirror
     rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
     rough = b.fmix(m_open, 0.5, rough)
     wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", wet_bed, 0.4))
-    coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
+    coat = b.math("MAXIMUM", b.math("MAXIMUM", wet, blis_f), b.math("MULTIPLY", fat_f, 0.7))
+    coat = b.math("MULTIPLY", coat, m_open)
     sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.4)))
     # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
     sss = b.fmix(b.math("MULTIPLY", P["p_scar"], m_open), sss, 0.15)

@@ -1112,3 +1112,33 @@ def test_a_full_burn_shades_through_a_partial_zone_into_an_uneven_muted_hyperaem
     assert np.median(chroma[ring]) < 12.0, f"a saturated ring: C* +{np.median(chroma[ring]):.1f}"
     de = delta_e(display(before), display(after))[ring]
     assert de.std() / de.mean() > 0.33, f"a uniform ring: ΔE varies {de.std() / de.mean():.2f}"
+
+
+def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth(wound, tmp_path):
+    """Not yellow paint flecks round the crater: where the bed reaches the subcutis, the fat
+    shows as pale yellow lobules (the albedo light, only moderately saturated), rounded (each
+    a compact blob), glistening (low roughness), in the bed's depth only (none where the
+    crater is shallow), and partly covered (they fill only part of the deep bed)."""
+    _, _, inside, _ = look_of(tmp_path, "deep", aspect=1.0)
+    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    core = erode(inside, 4)  # (inside the pale cut epidermis of the rim)
+    c = lab(display(emitted(tmp_path, "albedo", inputs["Base Color"].links[0].from_socket)))
+    hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))
+    chroma = np.hypot(c[..., 1], c[..., 2])
+    # yellow, light and clearly coloured
+    fat = core & (hue > 55.0) & (hue < 110.0) & (c[..., 0] > 55.0) & (chroma > 22.0)
+    assert fat.sum() > 0.01 * core.sum(), f"no fat: {fat.sum()} px"
+    depth = emitted(tmp_path, "depth", bpy.data.materials["Wound"].node_tree.nodes["depth"]
+                    .outputs["Fac"])[..., 0]  # fmt: skip
+    shallow = np.percentile(depth[fat], 10)
+    assert shallow > 0.35, f"fat in the crater's walls: at depth {shallow:.2f}"
+    deep_bed = core & (depth > 0.5)
+    assert fat.sum() < 0.7 * deep_bed.sum(), "the fat is bare: no blood or fascia over it"
+    assert np.median(c[..., 0][fat]) > 70.0 and np.median(chroma[fat]) < 42.0, (
+        f"not pale: L* {np.median(c[..., 0][fat]):.1f}, C* {np.median(chroma[fat]):.1f}"
+    )
+    sizes = components(fat)
+    blobs = sizes[sizes >= 8]
+    assert len(blobs) >= 2 and blobs.sum() > 0.6 * fat.sum(), f"flecks: {sorted(sizes)[-8:]}"
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert np.median(rough[erode(fat, 1) | (fat & ~dilate(~fat, 1))]) < 0.35, "dull fat"
