@@ -641,7 +641,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 22
+VERSION = 23
 
 
 def _template():
@@ -800,15 +800,31 @@ def _template():
     # into strokes of varied length), deeper and darker red; pinpoint bleeding (a few of the
     # cells of a fine Voronoi: small dark-red dots); islands of intact skin (below)
     striae = b.node("ShaderNodeTexWave", "striae", wave_type="BANDS", bands_direction="Y")
-    b.link(b.scaled(tex_uv, 1.0, 2.4), striae.inputs["Vector"])
-    # ~30 striae across the chart (a scratch every ~0.7 mm on a 2 cm box): at 60 (~140) they
+    # not a comb: the bands' spacing varies across the abrasion (their coordinate across it
+    # shifted by a noise that varies across more than along: striae bunch and spread), and so
+    # do their widths (the band's threshold), their lengths (strokes broken by a noise of
+    # varied scale along them) and their strength
+    spacing = b.node("ShaderNodeTexNoise", "striae spacing")
+    b.link(b.scaled(tex_uv, 0.8, 5.0), spacing.inputs["Vector"])
+    spacing.inputs["Detail"].default_value = 1.0
+    spaced = b.node("ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+    b.link(spacing.outputs["Color"], spaced.inputs[0])
+    spaced.inputs[1].default_value = (0.0, 0.12, 0.0)
+    b.link(tex_uv, spaced.inputs[2])
+    b.link(b.scaled(spaced.outputs["Vector"], 1.0, 2.4), striae.inputs["Vector"])
+    # ~15 striae across the chart (a scratch every ~1.4 mm on a 2 cm box): at 60 (~140) they
     # were finer than a pixel at a close-up's scale, and EEVEE's few samples aliased them into
     # wavy loops on the abrasion and a net on its scar (Cycles' many samples averaged them out)
-    striae.inputs["Scale"].default_value = 5.0
+    striae.inputs["Scale"].default_value = 2.6
     striae.inputs["Distortion"].default_value = 0.2  # (0.4: wavier, less directional)
     striae.inputs["Detail"].default_value = 2.0
-    stroke = b.noise(b.scaled(tex_uv, 2.5, 18.0), 1.0, 2.0, "strokes")
-    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.8), b.ramp(stroke, 0.35, 0.5))
+    width_noise = b.noise(b.scaled(tex_uv, 1.2, 9.0), 1.0, 1.0, "striae widths")
+    lo = b.math("ADD", 0.4, b.math("MULTIPLY", width_noise, 0.4))
+    stroke = b.noise(b.scaled(tex_uv, 2.0, 14.0), 1.0, 3.0, "strokes")
+    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], lo, b.math("ADD", lo, 0.18)),
+                   b.ramp(stroke, 0.4, 0.5))  # fmt: skip
+    strength = b.noise(b.scaled(tex_uv, 1.5, 7.0), 1.0, 1.0, "striae strength")
+    stria = b.math("MULTIPLY", stria, b.ramp(strength, 0.3, 0.65, 0.3, 1.0))
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
     col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
     # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two

@@ -1142,3 +1142,45 @@ def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth
     assert len(blobs) >= 2 and blobs.sum() > 0.6 * fat.sum(), f"flecks: {sorted(sizes)[-8:]}"
     rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
     assert np.median(rough[erode(fat, 1) | (fat & ~dilate(~fat, 1))]) < 0.35, "dull fat"
+
+
+def runs(line):
+    """Lengths of the runs of True and of False inside a bool line (its two ends dropped)."""
+    edges = np.flatnonzero(np.diff(line.astype(np.int8))) + 1
+    lengths = np.diff(edges)
+    first_on = bool(line[edges[0]]) if len(edges) else False
+    on = lengths[0::2] if first_on else lengths[1::2]
+    off = lengths[1::2] if first_on else lengths[0::2]
+    return on, off
+
+
+def test_an_abrasions_striae_vary_in_spacing_width_length_and_strength(wound, tmp_path):
+    """Not a comb: the scratches (the ``stria`` factor, flat) vary in their spacing and width
+    across the abrasion, in their length along it, and in their strength. Measured on lines
+    across the long axis (the widths of the striae and of the gaps between them) and along it
+    (the strokes' lengths): coefficients of variation."""
+    _, _, inside, _ = look_of(tmp_path, "abrasion")
+    nt = bpy.data.materials["Wound"].node_tree
+    stria = emitted(tmp_path, "stria", nt.nodes["stria"].outputs[0])[..., 0]
+    core = erode(inside, 3)
+    ys, xs = np.nonzero(core)
+    if np.ptp(xs) < np.ptp(ys):  # the long axis along x
+        stria, core = stria.T, core.T
+        ys, xs = xs, ys
+    on = stria > 0.25
+    widths, gaps, lengths = [], [], []
+    for x in range(xs.min() + 4, xs.max() - 4, 4):
+        rows = np.flatnonzero(core[:, x])
+        w, g = runs(on[rows[0] : rows[-1] + 1, x])
+        widths += list(w)
+        gaps += list(g)
+    for y in range(ys.min() + 2, ys.max() - 2, 2):
+        cols = np.flatnonzero(core[y])
+        lengths += list(runs(on[y, cols[0] : cols[-1] + 1])[0])
+    cv = {k: float(np.std(v) / np.mean(v)) for k, v in (("width", widths), ("gap", gaps),
+                                                           ("length", lengths))}  # fmt: skip
+    strength = stria[on & core]
+    cv["strength"] = float(np.std(strength) / np.mean(strength))
+    assert cv["gap"] > 0.5 and cv["width"] > 0.45, f"evenly spaced striae: {cv}"
+    assert cv["length"] > 0.5, f"strokes of one length: {cv}"
+    assert cv["strength"] > 0.3, f"striae of one strength: {cv}"
