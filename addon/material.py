@@ -144,9 +144,10 @@ TYPES = {
 }
 
 # Per type, its scar (the scarred age): ``pale`` how far it goes towards the pale pink SCAR;
-# ``pig`` patches of hyper- and hypopigmented skin; ``red`` pink-red ridges (a hypertrophic
-# burn scar's cords); ``dip`` an atrophic scar's depression and ``ridge`` a hypertrophic one's
-# raised cords (bump); ``thin`` how much narrower than the wound it is (a cut heals to a line);
+# ``pig`` patches of hyper- and hypopigmented skin; ``red`` pink-red raised plaques and bands
+# (a hypertrophic full-thickness burn scar's; a partial-thickness one is flat, mostly pigment);
+# ``dip`` an atrophic scar's depression and ``ridge`` a hypertrophic one's raised plaques
+# (bump); ``thin`` how much narrower than the wound it is (a cut heals to a line);
 # ``faint`` how much of the skin shows through it.
 SCARS = {
     "abrasion": {"pale": 0.15, "pig": 0.8, "red": 0.0, "dip": 0.0, "ridge": 0.0, "thin": 0.0,
@@ -155,9 +156,9 @@ SCARS = {
                    "faint": 0.0},
     "deep": {"pale": 0.85, "pig": 0.15, "red": 0.0, "dip": 1.0, "ridge": 0.0, "thin": 0.0,
              "faint": 0.0},
-    "burn_partial": {"pale": 0.35, "pig": 0.7, "red": 0.6, "dip": 0.0, "ridge": 0.6, "thin": 0.0,
-                     "faint": 0.0},
-    "burn_full": {"pale": 0.4, "pig": 0.9, "red": 0.9, "dip": 0.0, "ridge": 1.0, "thin": 0.0,
+    "burn_partial": {"pale": 0.2, "pig": 0.9, "red": 0.1, "dip": 0.0, "ridge": 0.1, "thin": 0.0,
+                     "faint": 0.15},
+    "burn_full": {"pale": 0.3, "pig": 0.9, "red": 1.0, "dip": 0.0, "ridge": 1.0, "thin": 0.0,
                   "faint": 0.0},
 }  # fmt: skip
 
@@ -641,7 +642,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 23
+VERSION = 24
 
 
 def _template():
@@ -951,10 +952,13 @@ def _template():
     hypo = b.weight(pig_noise, 0.47, 0.36, P["p_scar_pig"])
     scar_col = b.mix(hyper, scar_col, (0.55, 0.42, 0.36, 1.0), "MULTIPLY")  # browner, darker
     scar_col = b.mix(b.math("MULTIPLY", hypo, 0.7), scar_col, (0.93, 0.86, 0.82, 1.0))  # paler
-    # a burn scar's hypertrophic cords: pink-red ridges along a noise's mid-line
-    cord = b.ramp(b.math("ABSOLUTE", b.math("SUBTRACT", sheet_noise, 0.5)), 0.09, 0.0)
-    cord = b.math("MULTIPLY", cord, b.ramp(pig_noise, 0.3, 0.5))
-    scar_col = b.mix(b.math("MULTIPLY", cord, P["p_scar_red"]), scar_col, (0.70, 0.22, 0.20, 1))
+    # a hypertrophic burn scar: raised pink-red plaques and bands of irregular outline (a
+    # coarse noise stretched along the angle; thin cords along a noise's mid-line read as worms
+    # or veins), their surface uneven, redder where they stand highest
+    plaque_noise = b.noise(b.scaled(tex_uv, 1.0, 1.8), 4.0, 3.0, "scar plaques")
+    cord = b.ramp(plaque_noise, 0.42, 0.54)
+    cord = b.math("MULTIPLY", cord, b.ramp(bed_noise, 0.2, 0.6, 0.6, 1.0), name="scar plaque")
+    scar_col = b.mix(b.math("MULTIPLY", cord, P["p_scar_red"]), scar_col, (0.60, 0.18, 0.16, 1))
     scar_col = b.mix(b.math("MULTIPLY", stria, P["p_scar_lines"]), scar_col, (0.95, 0.8, 0.76, 1))
     scar_col = b.mix(P["p_scar_faint"], scar_col, skin_col)  # an abrasion's is faint
     col = b.mix(P["p_scar"], col, scar_col)

@@ -1007,9 +1007,11 @@ def test_scars_differ_by_type(wound, tmp_path):
     # (the one pale disc every type healed to: a cut's scar 9.4 long for 1 wide, a burn's a*
     # spread 3.0 as a deep wound's 3.1, an abrasion's ΔE 0.89 of a deep wound's)
     assert lac["elongation"] > 12.0, f"a cut's scar is not a thin line: {lac['elongation']:.1f}"
-    for burn, k in (("burn_partial", 1.3), ("burn_full", 1.6)):
-        spread = stats[burn]["a_spread"] / deep["a_spread"]
-        assert spread > k, f"a {burn} scar is not mottled: a* spread {spread:.2f} of a deep one's"
+    # a full burn's scar mottled red (its plaques), a partial burn's by its pigment
+    # (``test_a_full_burns_scar_is_raised_and_red_a_partial_burns_flatter_and_mostly_pigment``)
+    for burn, key, k in (("burn_partial", "l_spread", 1.3), ("burn_full", "a_spread", 1.6)):
+        spread = stats[burn][key] / deep[key]
+        assert spread > k, f"a {burn} scar is not mottled: {key} {spread:.2f} of a deep one's"
     assert abr["de"] < 0.8 * deep["de"], f"an abrasion's scar is not faint: ΔE {abr['de']:.1f}"
     assert abr["l_spread"] > 4.0, f"an abrasion's scar is not patchy: L* {abr['l_spread']:.1f}"
     # a deep wound's scar sunk below the skin: its margin slopes (the normal tilts) more than
@@ -1184,3 +1186,28 @@ def test_an_abrasions_striae_vary_in_spacing_width_length_and_strength(wound, tm
     assert cv["gap"] > 0.5 and cv["width"] > 0.45, f"evenly spaced striae: {cv}"
     assert cv["length"] > 0.5, f"strokes of one length: {cv}"
     assert cv["strength"] > 0.3, f"striae of one strength: {cv}"
+
+
+def test_a_full_burns_scar_is_raised_and_red_a_partial_burns_flatter_and_mostly_pigment(
+    wound, tmp_path
+):
+    """A hypertrophic (full-thickness) burn scar is raised in irregular plaques and bands and
+    redder than the skin; a partial-thickness burn scar is flatter (its shading normal tilts
+    far less) and milder (its colour change mostly pigment: lighter and darker, not redder).
+    Measured inside the outline on the flat patch, the scarred age of each."""
+    stats = {}
+    for wound_type in ("burn_partial", "burn_full"):
+        before, after, inside, _ = look_of(tmp_path, wound_type, "scarred", aspect=1.0)
+        core = erode(inside, 2)
+        c_b, c_a = lab(display(before)), lab(display(after))
+        normal = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs["Normal"]
+        tilt = display(emitted(tmp_path, "normal", normal.links[0].from_socket))[..., 2]
+        stats[wound_type] = {
+            "relief": float(np.percentile(1.0 - tilt[core], 90)),
+            "red": float(np.median(c_a[..., 1][core] - c_b[..., 1][core])),
+            "pigment": float(np.median(np.abs(c_a[..., 0] - c_b[..., 0])[core])),
+        }
+    part, full = stats["burn_partial"], stats["burn_full"]
+    assert full["relief"] > 2.0 * part["relief"], f"the partial burn's scar is as raised: {stats}"
+    assert full["red"] > part["red"] + 4.0, f"the partial burn's scar is as red: {stats}"
+    assert part["pigment"] > part["red"], f"the partial burn's scar is not mostly pigment: {stats}"
