@@ -824,8 +824,9 @@ def _template():
     stroke = b.noise(b.scaled(tex_uv, 2.0, 14.0), 1.0, 3.0, "strokes")
     stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], lo, b.math("ADD", lo, 0.18)),
                    b.ramp(stroke, 0.4, 0.5))  # fmt: skip
-    strength = b.noise(b.scaled(tex_uv, 1.5, 7.0), 1.0, 1.0, "striae strength")
-    stria = b.math("MULTIPLY", stria, b.ramp(strength, 0.3, 0.65, 0.3, 1.0))
+    stria = b.math(
+        "MULTIPLY", stria, b.ramp(width_noise, 0.7, 0.35, 0.3, 1.0)
+    )  # (narrower, stronger)
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
     col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
     # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two
@@ -912,8 +913,8 @@ def _template():
     # round the eschar, the partial-thickness zone (``p_zone``): a band of moist pink-red dermis
     # just inside the outline, of uneven width (0 to half the radius, by a coarse noise), where
     # the eschar, its char, fissures and waxy areas give way (peeling sheets over it, above)
-    zone_noise = b.noise(tex_uv, 5.0, 3.0, "zone noise")
-    reach_in = b.math("ADD", m_in, b.math("MULTIPLY", b.math("SUBTRACT", zone_noise, 0.5), 0.6))
+    # (its width by the char's noise: each texture node costs render time, so they are shared)
+    reach_in = b.math("ADD", m_in, b.math("MULTIPLY", b.math("SUBTRACT", char_noise, 0.5), 0.6))
     zone_f = b.math("MULTIPLY", b.ramp(reach_in, 1.0, 0.66), P["p_zone"], name="partial zone")
     keep = b.math("SUBTRACT", 1.0, zone_f)
     zone_col = b.mix(
@@ -1014,7 +1015,7 @@ def _template():
     halo = b.math("MULTIPLY", halo, b.ramp(halo_raw, 0.0, 0.04))
     halo = b.math("MULTIPLY", halo, b.ramp(islands, 0.25, 0.75, 0.65, 1.0), clamp=True)
     # a full burn's hyperaemia: uneven, in blotches (``p_blotch``), not a uniform ring
-    blotch = b.ramp(b.noise(tex_uv, 4.0, 2.0, "halo blotches"), 0.32, 0.62)
+    blotch = b.ramp(pool_noise, 0.32, 0.62)
     halo = b.math(
         "MULTIPLY",
         halo,
