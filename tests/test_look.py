@@ -748,11 +748,13 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert pale.mean() > 0.0 and 0.01 < pale.sum() / core.sum() < 0.3
     edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 10)  # (the peel band)
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
-    # in soft sheets, not scattered white specks like confetti
-    sheets = components(pale)
-    # (with a handful of blisters, the wet base's glints are a larger part of the pale pixels)
-    specks = sheets[sheets <= 6].sum() / pale.sum()
-    assert specks < 0.3, f"confetti: {specks:.0%} of the pale epidermis in specks of <= 6 px"
+    # in soft sheets, not scattered white specks like confetti: judged on the sheets' own
+    # factor (``peel``, flat; in the lit render the wet base's glints, a larger part of the
+    # pale pixels with a handful of blisters, are specks too)
+    peel = emitted(tmp_path, "peel", nt.nodes["peel"].outputs[0])[..., 0] > 0.3
+    sheets = components(peel & core)
+    specks = sheets[sheets <= 6].sum() / max(int((peel & core).sum()), 1)
+    assert (peel & core).sum() > 0 and specks < 0.25, f"confetti: {specks:.0%} in specks"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
     # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
