@@ -751,10 +751,11 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     # in soft sheets, not scattered white specks like confetti: judged on the sheets' own
     # factor (``peel``, flat; in the lit render the wet base's glints, a larger part of the
     # pale pixels with a handful of blisters, are specks too)
-    peel = emitted(tmp_path, "peel", nt.nodes["peel"].outputs[0])[..., 0] > 0.3
-    sheets = components(peel & core)
-    specks = sheets[sheets <= 6].sum() / max(int((peel & core).sum()), 1)
-    assert (peel & core).sum() > 0 and specks < 0.25, f"confetti: {specks:.0%} in specks"
+    peel = emitted(tmp_path, "peel", nt.nodes["peel"].outputs[0])[..., 0]
+    peel = inside & (peel > 0.5 * peel[inside].max())
+    sheets = components(peel)
+    specks = sheets[sheets <= 6].sum() / max(int(peel.sum()), 1)
+    assert peel.sum() > 20 and specks < 0.25, f"confetti: {specks:.0%} of {peel.sum()} px in specks"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
     # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
