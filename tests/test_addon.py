@@ -259,7 +259,10 @@ def test_depth_scale_and_region_change_retune_the_live_wound(suzanne):
     w.depth_scale = 0.5
     assert suzanne.modifiers["Wound"].strength == pytest.approx(-0.5 * (0.05 + 1.2 + 5.0) / 1000)
     fat = bpy.data.materials["Wound"].node_tree.nodes["fat"]
-    assert fat.inputs["From Min"].default_value == pytest.approx((0.05 + 1.2) / (0.05 + 1.2 + 5.0))
+    # the lobules show from 0.3 of the centre depth below the dermis (material.FAT_DEPTH)
+    assert fat.inputs["From Min"].default_value == pytest.approx(
+        (0.05 + 1.2) / (0.05 + 1.2 + 5.0) + 0.3
+    )
 
 
 def test_apply_bakes_the_displacement(suzanne):
