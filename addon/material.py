@@ -39,6 +39,9 @@ AGES = skin.AGES
 # patches of intact skin left inside the outline (an abrasion's patchy epidermis loss);
 # ``rim``: the pale cut epidermis just inside the outline (cuts; none round an abrasion or a
 # burn); ``waxy``: waxy white-tan patches in an eschar; ``fray``: how ragged the margin is.
+# Full burns only (0, 1 or absent elsewhere): ``zone``, the partial-thickness zone round the
+# eschar (pink-red, peeling; a hard dark disc in a red ring without it); ``halo_sat``, how
+# saturated its hyperaemia is; ``blotch``, how uneven.
 TYPES = {
     "abrasion": {
         "dermis": (0.66, 0.07, 0.05),
@@ -129,18 +132,22 @@ TYPES = {
         "sss": 0.0,
         "bump": 0.5,
         "wet": 0.0,
-        "peel": 0.3,
+        "peel": 0.15,
         "island": 0.0,
         "rim": 0.0,
         "waxy": 1.0,
         "fray": 0.5,
+        "zone": 1.0,
+        "halo_sat": 0.5,
+        "blotch": 0.75,
     },
 }
 
 # Per type, its scar (the scarred age): ``pale`` how far it goes towards the pale pink SCAR;
-# ``pig`` patches of hyper- and hypopigmented skin; ``red`` pink-red ridges (a hypertrophic
-# burn scar's cords); ``dip`` an atrophic scar's depression and ``ridge`` a hypertrophic one's
-# raised cords (bump); ``thin`` how much narrower than the wound it is (a cut heals to a line);
+# ``pig`` patches of hyper- and hypopigmented skin; ``red`` pink-red raised plaques and bands
+# (a hypertrophic full-thickness burn scar's; a partial-thickness one is flat, mostly pigment);
+# ``dip`` an atrophic scar's depression and ``ridge`` a hypertrophic one's raised plaques
+# (bump); ``thin`` how much narrower than the wound it is (a cut heals to a line);
 # ``faint`` how much of the skin shows through it.
 SCARS = {
     "abrasion": {"pale": 0.15, "pig": 0.8, "red": 0.0, "dip": 0.0, "ridge": 0.0, "thin": 0.0,
@@ -149,9 +156,9 @@ SCARS = {
                    "faint": 0.0},
     "deep": {"pale": 0.85, "pig": 0.15, "red": 0.0, "dip": 1.0, "ridge": 0.0, "thin": 0.0,
              "faint": 0.0},
-    "burn_partial": {"pale": 0.35, "pig": 0.7, "red": 0.6, "dip": 0.0, "ridge": 0.6, "thin": 0.0,
-                     "faint": 0.0},
-    "burn_full": {"pale": 0.4, "pig": 0.9, "red": 0.9, "dip": 0.0, "ridge": 1.0, "thin": 0.0,
+    "burn_partial": {"pale": 0.2, "pig": 0.9, "red": 0.1, "dip": 0.0, "ridge": 0.1, "thin": 0.0,
+                     "faint": 0.15},
+    "burn_full": {"pale": 0.3, "pig": 0.9, "red": 1.0, "dip": 0.0, "ridge": 1.0, "thin": 0.0,
                   "faint": 0.0},
 }  # fmt: skip
 
@@ -188,11 +195,11 @@ HALO_BRUISE = {"abrasion": 0.5, "laceration": 0.25, "deep": 0.85, "burn_partial"
 
 # a burn's crust: an eschar's dark, a partial burn's serous crust amber-brown
 BURN_CRUST = {"burn_full": (0.10, 0.05, 0.03), "burn_partial": (0.30, 0.13, 0.045)}
-FAT = (0.80, 0.56, 0.17)
+FAT = (0.84, 0.66, 0.36)  # pale yellow (0.80, 0.56, 0.17 read as an orange paint)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
-BLISTER = (0.90, 0.64, 0.42)  # the base through a film of serum
+BLISTER = (0.92, 0.62, 0.48)  # serum: over a fifth of the base, the base through a film of it
 SHEET = (0.74, 0.68, 0.62, 1.0)  # peeling dead epidermis: greyish-white, translucent
 CHAR = (0.008, 0.007, 0.006)
 GRANULATION = (0.50, 0.05, 0.05)
@@ -204,6 +211,10 @@ BLISTER_MM = 1.5  # a blister's height at its top
 INFLAMED_BAND = 0.12
 DERMIS_BLEND = 0.12
 FAT_BLEND = 0.08
+# how far below the dermis-fat boundary (as a fraction of the centre depth) the fat lobules show:
+# in the bed's depth, not in its walls (from the boundary on, they ringed a deep wound's
+# crater as yellow flecks)
+FAT_DEPTH = 0.3
 
 
 def thresholds(region: str, wound_type: str) -> dict[str, tuple[float, float]]:
@@ -216,7 +227,7 @@ def thresholds(region: str, wound_type: str) -> dict[str, tuple[float, float]]:
         "inflamed": (0.0, INFLAMED_BAND),
         "dermis": (d0, d0 + DERMIS_BLEND),
         # f0 >= 1 (abrasions, partial burns): the fat never shows
-        "fat": (f0, f0 + FAT_BLEND),
+        "fat": (f0 + FAT_DEPTH, f0 + FAT_DEPTH + FAT_BLEND),
     }
 
 
@@ -231,6 +242,7 @@ def look(
     bruise = HALO_BRUISE.get(wound_type, 0.0)
     ery, bru = ERYTHEMA.get(age, ERYTHEMA["fresh"]), BRUISE.get(age, BRUISE["fresh"])
     tint = tuple(e + bruise * (b - e) for e, b in zip(ery[0], bru[0], strict=True))
+    tint = tuple(1.0 - t.get("halo_sat", 1.0) * (1.0 - c) for c in tint)
     strength = ery[1] + bruise * (bru[1] - ery[1])
     grow = shape.HALO.get(wound_type, 0.1) * min(
         ery[2] + bruise * (bru[2] - ery[2]), shape.HALO_SPREAD_MAX
@@ -278,6 +290,8 @@ def look(
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
         "p_rim": t["rim"] * (1.0 - a["scar"]),
         "p_waxy": t["waxy"] * (1.0 - a["scar"]),
+        "p_zone": t.get("zone", 0.0) * (1.0 - a["scar"]),
+        "p_blotch": t.get("blotch", 0.0) * (1.0 - a["scar"]),
         "p_fray": t["fray"] * (1.0 - 0.5 * a["scar"]),
         # a scar's margin blends softly into the skin; its fine lines run along the angle
         "p_soft": 0.06 + 0.16 * a["scar"],
@@ -628,7 +642,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 19
+VERSION = 24
 
 
 def _template():
@@ -757,24 +771,62 @@ def _template():
     # whole slit, and a pale band across it broke the tip off as a dash
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(tips, 0.15, 0.45))
     col = b.mix(rim_f, col, epi)
-    lob = b.voronoi(tex_uv, 22.0, "DISTANCE_TO_EDGE", "lobules")
-    lobule = b.mix(b.ramp(lob, 0.02, 0.12), P["p_septa"], P["p_fat"])
+    # fat lobules in the bed's depth: rounded, of varied size (each cell's own radius), pale
+    # yellow and lighter at their tops, glistening (roughness and coat below), in a net of red
+    # septa, and partly veiled by a thin pink-white fascia and stained by blood (pools cover
+    # them below); a flat yellow by a cell edge's distance read as paint flecks
+    lob_node = b.node("ShaderNodeTexVoronoi", "lobules", feature="F1")
+    b.link(tex_uv, lob_node.inputs["Vector"])
+    lob_node.inputs["Scale"].default_value = 10.0
+    lob_cell = b.node("ShaderNodeSeparateColor")
+    b.link(lob_node.outputs["Color"], lob_cell.inputs[0])
+    lob_r = b.math("DIVIDE", lob_node.outputs["Distance"],
+                   b.math("ADD", 0.38, b.math("MULTIPLY", lob_cell.outputs[0], 0.22)))  # fmt: skip
+    lobe = b.ramp(lob_r, 1.0, 0.8)  # 1 inside a lobule, 0 on the septa
+    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.93, 0.84, 0.62, 1.0))
+    fat_col = b.mix(b.math("MULTIPLY", bed_noise, 0.2), fat_col, (0.55, 0.16, 0.10, 1.0))
+    fascia = b.ramp(sheet_noise, 0.5, 0.62)
+    fat_col = b.mix(b.math("MULTIPLY", fascia, 0.45), fat_col, (0.72, 0.44, 0.40, 1.0))
+    lobule = b.mix(lobe, P["p_septa"], fat_col)
     f_fat = b.ramp(depth, 2.0, 2.1, name="fat")
     col = b.mix(f_fat, col, lobule)
+    fat_f = b.math(
+        "MULTIPLY",
+        b.math("MULTIPLY", f_fat, lobe),
+        b.math("SUBTRACT", 1.0, P["p_scar"]),
+        name="fat cover",
+    )
 
     # abrasion: parallel striae along the angle (bands across the chart's v, wavy, broken
     # into strokes of varied length), deeper and darker red; pinpoint bleeding (a few of the
     # cells of a fine Voronoi: small dark-red dots); islands of intact skin (below)
     striae = b.node("ShaderNodeTexWave", "striae", wave_type="BANDS", bands_direction="Y")
-    b.link(b.scaled(tex_uv, 1.0, 2.4), striae.inputs["Vector"])
-    # ~30 striae across the chart (a scratch every ~0.7 mm on a 2 cm box): at 60 (~140) they
+    # not a comb: the bands' spacing varies across the abrasion (their coordinate across it
+    # shifted by a noise that varies across more than along: striae bunch and spread), and so
+    # do their widths (the band's threshold), their lengths (strokes broken by a noise of
+    # varied scale along them) and their strength
+    spacing = b.node("ShaderNodeTexNoise", "striae spacing")
+    b.link(b.scaled(tex_uv, 0.8, 5.0), spacing.inputs["Vector"])
+    spacing.inputs["Detail"].default_value = 1.0
+    spaced = b.node("ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+    b.link(spacing.outputs["Color"], spaced.inputs[0])
+    spaced.inputs[1].default_value = (0.0, 0.12, 0.0)
+    b.link(tex_uv, spaced.inputs[2])
+    b.link(b.scaled(spaced.outputs["Vector"], 1.0, 2.4), striae.inputs["Vector"])
+    # ~15 striae across the chart (a scratch every ~1.4 mm on a 2 cm box): at 60 (~140) they
     # were finer than a pixel at a close-up's scale, and EEVEE's few samples aliased them into
     # wavy loops on the abrasion and a net on its scar (Cycles' many samples averaged them out)
-    striae.inputs["Scale"].default_value = 5.0
+    striae.inputs["Scale"].default_value = 2.6
     striae.inputs["Distortion"].default_value = 0.2  # (0.4: wavier, less directional)
     striae.inputs["Detail"].default_value = 2.0
-    stroke = b.noise(b.scaled(tex_uv, 2.5, 18.0), 1.0, 2.0, "strokes")
-    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.55, 0.8), b.ramp(stroke, 0.35, 0.5))
+    width_noise = b.noise(b.scaled(tex_uv, 1.2, 9.0), 1.0, 1.0, "striae widths")
+    lo = b.math("ADD", 0.4, b.math("MULTIPLY", width_noise, 0.4))
+    stroke = b.noise(b.scaled(tex_uv, 2.0, 14.0), 1.0, 3.0, "strokes")
+    stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], lo, b.math("ADD", lo, 0.18)),
+                   b.ramp(stroke, 0.4, 0.5))  # fmt: skip
+    stria = b.math(
+        "MULTIPLY", stria, b.ramp(width_noise, 0.7, 0.35, 0.3, 1.0)
+    )  # (narrower, stronger)
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
     col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
     # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two
@@ -798,24 +850,32 @@ def _template():
     # varied size, not an even cobblestone)
     blis_node = b.node("ShaderNodeTexVoronoi", "blister cells", feature="F1")
     b.link(tex_uv, blis_node.inputs["Vector"])
-    blis_node.inputs["Scale"].default_value = 6.0
+    # large cells, under half of them blistered: a handful on a level-6 burn (at scale 6 with
+    # four in five cells blistered they packed the bed like frogspawn)
+    blis_node.inputs["Scale"].default_value = 5.0
     blis = blis_node.outputs["Distance"]
     blis_cell = b.node("ShaderNodeSeparateColor")
     b.link(blis_node.outputs["Color"], blis_cell.inputs[0])
     blis_noise = b.noise(tex_uv, 3.0, 2.0, "blister noise")
-    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.22, 0.34), P["p_blister"])
-    blis_on = b.math("MULTIPLY", blis_on, b.ramp(blis_cell.outputs[1], 0.2, 0.3))
-    size = b.math("ADD", 0.4, b.math("MULTIPLY", blis_cell.outputs[0], 0.3))
+    blis_on = b.math("MULTIPLY", b.ramp(blis_noise, 0.05, 0.15), P["p_blister"])
+    blis_on = b.math("MULTIPLY", blis_on, b.ramp(blis_cell.outputs[1], 0.34, 0.39))
+    # each blister's size from its cell: from a small bleb to one filling its cell
+    size = b.math("ADD", 0.3, b.math("MULTIPLY", blis_cell.outputs[0], 0.45))
     blis = b.math("DIVIDE", blis, b.math("DIVIDE", size, 0.46))  # 0.46 on its foot
     blis_f = b.math("MULTIPLY", b.ramp(blis, 0.46, 0.34), blis_on, name="blister")
-    # a blister is a dome of clear fluid under a thin roof: the moist base shows through it,
-    # a little yellower (the serum); raised as a smooth dome from the cell's centre (the bump
-    # below), glossy (a highlight on each dome), translucent (subsurface through the fluid)
+    # a blister is a dome of clear fluid under a thin roof: the moist pink-red base shows
+    # through it, a little paler and yellower (the serum, ``p_blister_col`` over a fifth of
+    # it: an opaque beige read as frogspawn); raised as a smooth dome from the cell's centre
+    # (the bump below), glossy (a highlight on each dome), and pale round its edge, where the
+    # roof lifts off the base (the white of the separated epidermis)
     r = b.math("DIVIDE", blis, 0.46)
     dome = b.math("MAXIMUM", b.math("SUBTRACT", 1.0, b.math("MULTIPLY", r, r)), 0.0)
     dome = b.math("POWER", dome, 1.5)  # flat at its foot: no dark line round the dome
     dome = b.math("MULTIPLY", dome, blis_on)
-    col = b.mix(b.math("MULTIPLY", blis_f, 0.7), col, P["p_blister_col"])
+    col = b.mix(b.math("MULTIPLY", blis_f, 0.2), col, P["p_blister_col"])
+    lift = b.math("MULTIPLY", b.ramp(r, 0.6, 0.85), blis_f)
+    lift = b.math("MULTIPLY", lift, b.ramp(sheet_noise, 0.3, 0.45), name="blister rims")
+    col = b.mix(b.math("MULTIPLY", lift, 0.55), col, (0.86, 0.74, 0.66, 1.0))
     # the roof's torn edge: a soft greyish-white fringe of peeling sheets round some
     ring = b.math("MULTIPLY", b.ramp(blis, 0.38, 0.46), b.ramp(blis, 0.62, 0.52))
     ring = b.math("MULTIPLY", ring, b.math("MULTIPLY", blis_on, b.ramp(sheet_noise, 0.35, 0.55)))
@@ -850,20 +910,32 @@ def _template():
                   b.math("ADD", b.math("MULTIPLY", jitter, 1.6), 0.275))  # fmt: skip
     tone = b.math("ADD", tone, b.math("MULTIPLY", b.math("SUBTRACT", bed_noise, 0.5), 0.6))
     leather = b.mix(b.ramp(tone, 0.15, 0.85), (0.11, 0.058, 0.028, 1.0), (0.026, 0.023, 0.021, 1.0))
-    col = b.mix(P["p_eschar"], col, leather)
+    # round the eschar, the partial-thickness zone (``p_zone``): a band of moist pink-red dermis
+    # just inside the outline, of uneven width (0 to half the radius, by a coarse noise), where
+    # the eschar, its char, fissures and waxy areas give way (peeling sheets over it, above)
+    # (its width by the char's noise: each texture node costs render time, so they are shared)
+    reach_in = b.math("ADD", m_in, b.math("MULTIPLY", b.math("SUBTRACT", char_noise, 0.5), 0.6))
+    zone_f = b.math("MULTIPLY", b.ramp(reach_in, 1.0, 0.66), P["p_zone"], name="partial zone")
+    keep = b.math("SUBTRACT", 1.0, zone_f)
+    zone_col = b.mix(
+        b.math("MULTIPLY", bed_noise, 0.6), (0.70, 0.26, 0.20, 1.0), (0.56, 0.15, 0.12, 1.0)
+    )
+    col = b.mix(zone_f, col, zone_col)
+    col = b.mix(b.math("MULTIPLY", P["p_eschar"], keep), col, leather)
     # waxy areas: few, soft-edged, dull yellow-tan (coagulated dermis), not white specks
     waxy_noise = b.noise(tex_uv, 5.0, 2.0, "waxy noise")
     waxy_field = b.math("ADD", waxy_noise, b.math("MULTIPLY", jitter, 0.3))
     waxy_f = b.weight(waxy_field, 0.57, 0.69, b.math("MULTIPLY", P["p_waxy"], 0.85))
-    col = b.mix(waxy_f, col, (0.40, 0.33, 0.22, 1.0))
+    waxy_f = b.math("MULTIPLY", waxy_f, keep)
+    col = b.mix(waxy_f, col, (0.34, 0.27, 0.16, 1.0))  # (0.40, 0.33, 0.22: a grey patch lit)
     # the fissures: thin, dark, broken where the coarse noise is low
-    crack = b.weight(plates, 0.045, 0.0, P["p_eschar"])
+    crack = b.weight(plates, 0.045, 0.0, b.math("MULTIPLY", P["p_eschar"], keep))
     crack = b.math("MULTIPLY", crack, b.ramp(warp.outputs["Fac"], 0.35, 0.5), True, "fissures")
     col = b.mix(crack, col, (0.018, 0.010, 0.008, 1.0))
     # charred patches: soft-edged, from the coarse noise and the plates' shades
     char_field = b.math("ADD", b.math("MULTIPLY", plate_shade.outputs[0], 0.3),
                         b.math("ADD", b.math("MULTIPLY", jitter, 2.2), 0.35))  # fmt: skip
-    char_f = b.weight(char_field, 0.55, 0.85, P["p_char"])
+    char_f = b.weight(char_field, 0.5, 0.8, b.math("MULTIPLY", P["p_char"], keep))
     col = b.mix(char_f, col, P["p_char_col"])
 
     # age: granulation (beefy red, granular), scar (pale pink, from the skin colour, with fine
@@ -881,10 +953,13 @@ def _template():
     hypo = b.weight(pig_noise, 0.47, 0.36, P["p_scar_pig"])
     scar_col = b.mix(hyper, scar_col, (0.55, 0.42, 0.36, 1.0), "MULTIPLY")  # browner, darker
     scar_col = b.mix(b.math("MULTIPLY", hypo, 0.7), scar_col, (0.93, 0.86, 0.82, 1.0))  # paler
-    # a burn scar's hypertrophic cords: pink-red ridges along a noise's mid-line
-    cord = b.ramp(b.math("ABSOLUTE", b.math("SUBTRACT", sheet_noise, 0.5)), 0.09, 0.0)
-    cord = b.math("MULTIPLY", cord, b.ramp(pig_noise, 0.3, 0.5))
-    scar_col = b.mix(b.math("MULTIPLY", cord, P["p_scar_red"]), scar_col, (0.70, 0.22, 0.20, 1))
+    # a hypertrophic burn scar: raised pink-red plaques and bands of irregular outline (a
+    # coarse noise stretched along the angle; thin cords along a noise's mid-line read as worms
+    # or veins), their surface uneven, redder where they stand highest
+    plaque_noise = b.noise(b.scaled(tex_uv, 1.0, 1.8), 4.0, 3.0, "scar plaques")
+    cord = b.ramp(plaque_noise, 0.42, 0.54)
+    cord = b.math("MULTIPLY", cord, b.ramp(bed_noise, 0.2, 0.6, 0.6, 1.0), name="scar plaque")
+    scar_col = b.mix(b.math("MULTIPLY", cord, P["p_scar_red"]), scar_col, (0.60, 0.18, 0.16, 1))
     scar_col = b.mix(b.math("MULTIPLY", stria, P["p_scar_lines"]), scar_col, (0.95, 0.8, 0.76, 1))
     scar_col = b.mix(P["p_scar_faint"], scar_col, skin_col)  # an abrasion's is faint
     col = b.mix(P["p_scar"], col, scar_col)
@@ -895,6 +970,12 @@ def _template():
     fill = b.math("MULTIPLY", depth, b.math("MULTIPLY", P["p_blood"], 0.7))
     pool = b.ramp(b.math("ADD", pool_noise, fill), 0.6, 0.7)
     pool = b.math("MULTIPLY", pool, b.math("MULTIPLY", P["p_blood"], 2.0), clamp=True)
+    # the fat lobules' tops stand out of the pooled blood (the septa between them stay under it)
+    pool = b.math(
+        "MULTIPLY",
+        pool,
+        b.math("SUBTRACT", 1.0, b.math("MULTIPLY", b.ramp(lob_r, 0.9, 0.6), f_fat)),
+    )
     blood_col = b.mix(P["p_dry"], P["p_blood_col"], P["p_crust_col"])
     col = b.mix(pool, col, blood_col)
     # a drying abrasion's bed between its crusts: serous, yellower and paler
@@ -933,6 +1014,13 @@ def _template():
     halo = b.math("MULTIPLY", halo, b.ramp(r4, hi**4, lo**4))
     halo = b.math("MULTIPLY", halo, b.ramp(halo_raw, 0.0, 0.04))
     halo = b.math("MULTIPLY", halo, b.ramp(islands, 0.25, 0.75, 0.65, 1.0), clamp=True)
+    # a full burn's hyperaemia: uneven, in blotches (``p_blotch``), not a uniform ring
+    blotch = b.ramp(pool_noise, 0.32, 0.62)
+    halo = b.math(
+        "MULTIPLY",
+        halo,
+        b.math("SUBTRACT", 1.0, b.math("MULTIPLY", P["p_blotch"], b.math("SUBTRACT", 1.0, blotch))),
+    )
     halo = b.math("MULTIPLY", halo, P["p_halo"], name="halo cover")
     halo_col = b.mix(1.0, skin_col, P["p_halo_tint"], "MULTIPLY")
     colour = b.mix(m_open, halo_col, col, name="wound colour")
@@ -947,20 +1035,25 @@ def _template():
     wet_rough = b.math("MAXIMUM", b.math("MULTIPLY", P["p_rough"], 0.45), 0.25)
     rough = b.fmix(wet_bed, P["p_rough"], wet_rough)
     rough = b.fmix(wet_pool, rough, 0.25)
+    rough = b.fmix(zone_f, rough, 0.65)  # the zone: moist, not wet (no blood, no coat)
     rough = b.fmix(crust_f, rough, 0.8)
     rough = b.fmix(blis_f, rough, 0.04)  # tense, glossy blister roofs
+    rough = b.fmix(fat_f, rough, 0.26)  # glistening fat (its coat), not a mirror
     rough = b.fmix(P["p_scar"], rough, 0.38)  # a scar: a little smoother than skin, not wet
     rough = b.fmix(m_open, 0.5, rough)
     wet = b.math("MAXIMUM", wet_pool, b.math("MULTIPLY", wet_bed, 0.4))
-    coat = b.math("MULTIPLY", b.math("MAXIMUM", wet, blis_f), m_open)
-    sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.9)))
+    coat = b.math("MAXIMUM", b.math("MAXIMUM", wet, blis_f), b.math("MULTIPLY", fat_f, 0.7))
+    coat = b.math("MULTIPLY", coat, m_open)
+    sss = b.fmix(m_open, 0.15, b.math("MAXIMUM", P["p_sss"], b.math("MULTIPLY", blis_f, 0.4)))
     # a scar scatters as the skin round it (no wound-bed translucency to speckle at few samples)
     sss = b.fmix(b.math("MULTIPLY", P["p_scar"], m_open), sss, 0.15)
     # the bed's relief: broad undulations (a fine grain would glitter where the bed is wet)
     height = b.math("MULTIPLY", pool_noise, depth)
     # the eschar's plates: each raised by its own amount, split by the cracks
     plate_h = b.math("ADD", char_noise, b.math("MULTIPLY", plate_shade.outputs[2], 0.5))
-    relief = b.math("SUBTRACT", b.math("MULTIPLY", plate_h, P["p_eschar"]), crack)
+    relief = b.math(
+        "SUBTRACT", b.math("MULTIPLY", plate_h, b.math("MULTIPLY", P["p_eschar"], keep)), crack
+    )
     relief = b.math("SUBTRACT", relief, b.math("MULTIPLY", stria_f, 0.8))
     relief = b.math("ADD", relief, b.math("MULTIPLY", ring, 0.6))
     height = b.math("ADD", height, relief)

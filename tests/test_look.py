@@ -686,11 +686,13 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     plate = leather & ~dilate(fissure, 1)
     dark = np.median(lum[plate]) - np.median(lum[fissure])
     assert dark > 4.0, f"the fissures are {dark:.1f} L* darker than the plates"
-    # the eschar fills its footprint: no ring round a lighter centre
+    # the eschar fills its footprint: no dark ring round a lighter centre (its margin shades
+    # through the lighter partial-thickness zone:
+    # ``test_a_full_burn_shades_through_a_partial_zone_into_an_uneven_muted_hyperaemia``)
     centre = erode(inside, 8)
     margin = core & ~erode(inside, 6)
     lighter = np.median(lum[centre]) - np.median(lum[margin])
-    assert abs(lighter) < 8.0, f"a ring: the centre is {lighter:.1f} L* lighter than the margin"
+    assert lighter < 8.0, f"a ring: the centre is {lighter:.1f} L* lighter than the margin"
     # irregular plates, not an even cobblestone: at the scale of a few plates (a 9-pixel box
     # blur) the eschar still varies, in broad soft patches of char, leather and waxy tan (an
     # even eschar spreads ~2 L*)
@@ -730,23 +732,30 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     assert (sizes >= 15).sum() >= 3, f"blister domes: {sorted(sizes)[-5:]}"
     share = blister.sum() / core.sum()
     assert 0.08 < share < 0.6, f"blisters cover {share:.0%}"
-    # fluid under a glossy roof: paler and yellower than the base, smooth
+    # clear fluid under a thin glossy roof: the base shows through, a little yellower (the
+    # serum; an opaque beige roof, paler and far yellower, read as frogspawn: the
+    # translucency is ``test_a_fresh_partial_burn_has_a_handful_of_large_translucent_blisters``)
     base = core & ~dilate(blister, 2)
-    assert np.median(lum[blister]) > np.median(lum[base]) + 5.0
     hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))  # 0 red, 90 yellow
-    assert np.median(hue[blister]) > np.median(hue[base]) + 8.0, "the blisters are not yellower"
+    yellower = np.median(hue[blister]) - np.median(hue[base])
+    assert 2.0 < yellower < 20.0, f"the blisters' hue is {yellower:.1f} degrees off the base's"
     rough = nt.nodes["bsdf"].inputs["Roughness"].links[0].from_socket
     roughness = emitted(tmp_path, "rough", rough)[..., 0]
     assert np.median(roughness[erode(blister, 1)]) < 0.15, "the blister roofs are not glossy"
     # peeling epidermis: pale shreds, most of them round the blisters' edges or the margin
-    pale = core & (lum > 70.0) & (chroma < 30.0)
+    # (the glossy highlights on the domes' tops are the roofs', not shreds)
+    pale = core & (lum > 70.0) & (chroma < 30.0) & ~erode(blister, 2)
     assert pale.mean() > 0.0 and 0.01 < pale.sum() / core.sum() < 0.3
-    edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 5)
+    edges = (dilate(blister, 7) & ~erode(blister, 2)) | ~erode(inside, 10)  # (the peel band)
     assert (pale & edges).sum() > 0.5 * pale.sum(), "the pale shreds are not at the edges"
-    # in soft sheets, not scattered white specks like confetti
-    sheets = components(pale)
-    specks = sheets[sheets <= 6].sum() / pale.sum()
-    assert specks < 0.25, f"confetti: {specks:.0%} of the pale epidermis in specks of <= 6 px"
+    # in soft sheets, not scattered white specks like confetti: judged on the sheets' own
+    # factor (``peel``, flat; in the lit render the wet base's glints, a larger part of the
+    # pale pixels with a handful of blisters, are specks too)
+    peel = emitted(tmp_path, "peel", nt.nodes["peel"].outputs[0])[..., 0]
+    peel = inside & (peel > 0.5 * peel[inside].max())
+    sheets = components(peel)
+    specks = sheets[sheets <= 6].sum() / max(int(peel.sum()), 1)
+    assert peel.sum() > 20 and specks < 0.25, f"confetti: {specks:.0%} of {peel.sum()} px in specks"
     # a moist pink-red base
     assert np.median(c[..., 1][base]) > 25.0, "the base is not red"
     # domes, not flat discs or rings: the shading normal tilts across each blister (lit side,
@@ -1001,9 +1010,11 @@ def test_scars_differ_by_type(wound, tmp_path):
     # (the one pale disc every type healed to: a cut's scar 9.4 long for 1 wide, a burn's a*
     # spread 3.0 as a deep wound's 3.1, an abrasion's ΔE 0.89 of a deep wound's)
     assert lac["elongation"] > 12.0, f"a cut's scar is not a thin line: {lac['elongation']:.1f}"
-    for burn, k in (("burn_partial", 1.3), ("burn_full", 1.6)):
-        spread = stats[burn]["a_spread"] / deep["a_spread"]
-        assert spread > k, f"a {burn} scar is not mottled: a* spread {spread:.2f} of a deep one's"
+    # a full burn's scar mottled red (its plaques), a partial burn's by its pigment
+    # (``test_a_full_burns_scar_is_raised_and_red_a_partial_burns_flatter_and_mostly_pigment``)
+    for burn, key, k in (("burn_partial", "l_spread", 1.3), ("burn_full", "a_spread", 1.6)):
+        spread = stats[burn][key] / deep[key]
+        assert spread > k, f"a {burn} scar is not mottled: {key} {spread:.2f} of a deep one's"
     assert abr["de"] < 0.8 * deep["de"], f"an abrasion's scar is not faint: ΔE {abr['de']:.1f}"
     assert abr["l_spread"] > 4.0, f"an abrasion's scar is not patchy: L* {abr['l_spread']:.1f}"
     # a deep wound's scar sunk below the skin: its margin slopes (the normal tilts) more than
@@ -1059,3 +1070,147 @@ def test_a_scabbed_deep_wound_has_a_thin_soft_halo_not_a_dark_smudge(wound, tmp_
     dark = outside & (c_a[..., 0] < c_b[..., 0] - 4.0)
     share = dark.sum() / inside.sum()
     assert share < 0.35, f"a dark smudge round the wound: {share:.0%} of its area"
+
+
+def test_a_fresh_partial_burn_has_a_handful_of_large_translucent_blisters(wound, tmp_path):
+    """Not frogspawn: a level-6 partial burn raises a handful of blisters of varied size, each
+    a thin glossy roof over clear fluid, through which the pink-red base shows (the blister's
+    albedo keeps most of the base's redness, not an opaque beige), with a pale rim where the
+    roof lifts off the base (the albedo paler at a blister's edge than at its top). Measured on
+    the blister cover (``blister`` > 0.5) and the flat albedo (the BSDF's base colour)."""
+    _, _, inside, _ = look_of(tmp_path, "burn_partial", aspect=1.0)
+    nt = bpy.data.materials["Wound"].node_tree
+    core = erode(inside, 2)
+    blister = emitted(tmp_path, "blister", nt.nodes["blister"].outputs[0])[..., 0] > 0.5
+    blister &= core
+    sizes = np.sort(components(blister))
+    domes = sizes[sizes >= 15]
+    assert 2 <= len(domes) <= 6, f"{len(domes)} blisters (sizes {sizes[-10:]})"
+    assert domes.max() > 2.0 * domes.min(), f"blisters of one size: {domes}"
+    assert np.median(domes) > 0.015 * core.sum(), f"small blisters: {domes} in {core.sum()} px"
+    albedo = nt.nodes["bsdf"].inputs["Base Color"].links[0].from_socket
+    c = lab(display(emitted(tmp_path, "albedo", albedo)))
+    base = core & ~dilate(blister, 2)
+    red = np.median(c[..., 1][erode(blister, 2)]) / np.median(c[..., 1][base])
+    assert red > 0.72, f"opaque blisters: {red:.0%} of the base's a*"
+    rim = blister & ~erode(blister, 2)
+    top = erode(blister, 3)
+    paler = np.median(c[..., 0][rim]) - np.median(c[..., 0][top])
+    assert paler > 3.0, f"no pale rim where the roof lifts: {paler:.1f} L*"
+
+
+def test_a_full_burn_shades_through_a_partial_zone_into_an_uneven_muted_hyperaemia(wound, tmp_path):
+    """Not a hard dark disc in a bright red ring: the eschar's margin shades through a
+    partial-thickness zone (a band just inside the outline, lighter and redder than the
+    eschar's centre), and the zone of hyperaemia round it is uneven and less saturated (its
+    chroma raised little over the skin's, its ΔE to the unwounded skin varying round it)."""
+    before, after, inside, _ = look_of(tmp_path, "burn_full", aspect=1.0)
+    c_b, c_a = lab(display(before)), lab(display(after))
+    band = inside & ~erode(inside, 4)
+    centre = erode(inside, 8)
+    redness = np.median(c_a[..., 1][band])
+    assert redness > 15.0, f"the margin is eschar, not a pink-red partial zone: a* {redness:.1f}"
+    lighter = np.median(c_a[..., 0][band]) - np.median(c_a[..., 0][centre])
+    assert lighter > 15.0, f"a dark disc to its edge: the margin {lighter:.1f} L* over the centre"
+    ring = dilate(inside, 10) & ~dilate(inside, 2)
+    chroma = np.hypot(c_a[..., 1], c_a[..., 2]) - np.hypot(c_b[..., 1], c_b[..., 2])
+    assert np.median(chroma[ring]) < 12.0, f"a saturated ring: C* +{np.median(chroma[ring]):.1f}"
+    de = delta_e(display(before), display(after))[ring]
+    assert de.std() / de.mean() > 0.33, f"a uniform ring: ΔE varies {de.std() / de.mean():.2f}"
+
+
+def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth(wound, tmp_path):
+    """Not yellow paint flecks round the crater: where the bed reaches the subcutis, the fat
+    shows as pale yellow lobules (the albedo light, only moderately saturated), rounded (each
+    a compact blob), glistening (low roughness), in the bed's depth only (none where the
+    crater is shallow), and partly covered (they fill only part of the deep bed)."""
+    _, _, inside, _ = look_of(tmp_path, "deep", aspect=1.0)
+    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    core = erode(inside, 4)  # (inside the pale cut epidermis of the rim)
+    c = lab(display(emitted(tmp_path, "albedo", inputs["Base Color"].links[0].from_socket)))
+    hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))
+    chroma = np.hypot(c[..., 1], c[..., 2])
+    # yellow, light and clearly coloured
+    fat = core & (hue > 55.0) & (hue < 110.0) & (c[..., 0] > 55.0) & (chroma > 22.0)
+    assert fat.sum() > 0.01 * core.sum(), f"no fat: {fat.sum()} px"
+    depth = emitted(tmp_path, "depth", bpy.data.materials["Wound"].node_tree.nodes["depth"]
+                    .outputs["Fac"])[..., 0]  # fmt: skip
+    shallow = np.percentile(depth[fat], 10)
+    assert shallow > 0.35, f"fat in the crater's walls: at depth {shallow:.2f}"
+    deep_bed = core & (depth > 0.5)
+    assert fat.sum() < 0.7 * deep_bed.sum(), "the fat is bare: no blood or fascia over it"
+    assert np.median(c[..., 0][fat]) > 70.0 and np.median(chroma[fat]) < 42.0, (
+        f"not pale: L* {np.median(c[..., 0][fat]):.1f}, C* {np.median(chroma[fat]):.1f}"
+    )
+    sizes = components(fat)
+    blobs = sizes[sizes >= 8]
+    assert len(blobs) >= 2 and blobs.sum() > 0.6 * fat.sum(), f"flecks: {sorted(sizes)[-8:]}"
+    rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
+    assert np.median(rough[erode(fat, 1) | (fat & ~dilate(~fat, 1))]) < 0.35, "dull fat"
+
+
+def runs(line):
+    """Lengths of the runs of True and of False inside a bool line (its two ends dropped)."""
+    edges = np.flatnonzero(np.diff(line.astype(np.int8))) + 1
+    lengths = np.diff(edges)
+    first_on = bool(line[edges[0]]) if len(edges) else False
+    on = lengths[0::2] if first_on else lengths[1::2]
+    off = lengths[1::2] if first_on else lengths[0::2]
+    return on, off
+
+
+def test_an_abrasions_striae_vary_in_spacing_width_length_and_strength(wound, tmp_path):
+    """Not a comb: the scratches (the ``stria`` factor, flat) vary in their spacing and width
+    across the abrasion, in their length along it, and in their strength. Measured on lines
+    across the long axis (the widths of the striae and of the gaps between them) and along it
+    (the strokes' lengths): coefficients of variation."""
+    _, _, inside, _ = look_of(tmp_path, "abrasion")
+    nt = bpy.data.materials["Wound"].node_tree
+    stria = emitted(tmp_path, "stria", nt.nodes["stria"].outputs[0])[..., 0]
+    core = erode(inside, 3)
+    ys, xs = np.nonzero(core)
+    if np.ptp(xs) < np.ptp(ys):  # the long axis along x
+        stria, core = stria.T, core.T
+        ys, xs = xs, ys
+    on = stria > 0.25
+    widths, gaps, lengths = [], [], []
+    for x in range(xs.min() + 4, xs.max() - 4, 4):
+        rows = np.flatnonzero(core[:, x])
+        w, g = runs(on[rows[0] : rows[-1] + 1, x])
+        widths += list(w)
+        gaps += list(g)
+    for y in range(ys.min() + 2, ys.max() - 2, 2):
+        cols = np.flatnonzero(core[y])
+        lengths += list(runs(on[y, cols[0] : cols[-1] + 1])[0])
+    cv = {k: float(np.std(v) / np.mean(v)) for k, v in (("width", widths), ("gap", gaps),
+                                                           ("length", lengths))}  # fmt: skip
+    strength = stria[on & core]
+    cv["strength"] = float(np.std(strength) / np.mean(strength))
+    assert cv["gap"] > 0.5 and cv["width"] > 0.45, f"evenly spaced striae: {cv}"
+    assert cv["length"] > 0.5, f"strokes of one length: {cv}"
+    assert cv["strength"] > 0.3, f"striae of one strength: {cv}"
+
+
+def test_a_full_burns_scar_is_raised_and_red_a_partial_burns_flatter_and_mostly_pigment(
+    wound, tmp_path
+):
+    """A hypertrophic (full-thickness) burn scar is raised in irregular plaques and bands and
+    redder than the skin; a partial-thickness burn scar is flatter (its shading normal tilts
+    far less) and milder (its colour change mostly pigment: lighter and darker, not redder).
+    Measured inside the outline on the flat patch, the scarred age of each."""
+    stats = {}
+    for wound_type in ("burn_partial", "burn_full"):
+        before, after, inside, _ = look_of(tmp_path, wound_type, "scarred", aspect=1.0)
+        core = erode(inside, 2)
+        c_b, c_a = lab(display(before)), lab(display(after))
+        normal = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs["Normal"]
+        tilt = display(emitted(tmp_path, "normal", normal.links[0].from_socket))[..., 2]
+        stats[wound_type] = {
+            "relief": float(np.percentile(1.0 - tilt[core], 90)),
+            "red": float(np.median(c_a[..., 1][core] - c_b[..., 1][core])),
+            "pigment": float(np.median(np.abs(c_a[..., 0] - c_b[..., 0])[core])),
+        }
+    part, full = stats["burn_partial"], stats["burn_full"]
+    assert full["relief"] > 2.0 * part["relief"], f"the partial burn's scar is as raised: {stats}"
+    assert full["red"] > part["red"] + 4.0, f"the partial burn's scar is as red: {stats}"
+    assert part["pigment"] > part["red"], f"the partial burn's scar is not mostly pigment: {stats}"
