@@ -568,12 +568,11 @@ def _pieces(n: int, pairs: np.ndarray) -> np.ndarray:
     return parent
 
 
-def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, core_cm: float,
-           seeds: np.ndarray, split: bool = False) -> np.ndarray:  # fmt: skip
-    """``labels`` re-grown over the faces from their cores: the ``seeds`` faces at least
-    ``core_cm`` (or half their label's own inner depth, for a small one) from a face of
-    another label, by length on the surface (the ``_graph`` ``by_length``); every face reached
-    takes the label of the core nearest by cost (``by_cost``; -2 where none reaches)."""
+def _cores(n: int, pairs: np.ndarray, by_length, labels: np.ndarray, core_cm: float,
+           seeds: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Per face whether it is a core of its label: a ``seeds`` face at least ``core_cm`` (or
+    half its label's own inner depth, for a small one) from a face of another label, by length
+    on the surface (the ``_graph`` ``by_length``)."""
     a, b = pairs[:, 0], pairs[:, 1]
     border = np.zeros(n, bool)
     differ = labels[a] != labels[b]
@@ -584,9 +583,14 @@ def _grown(n: int, pairs: np.ndarray, by_length, by_cost, labels: np.ndarray, co
     inner[~np.isfinite(inner)] = 2.0 * core_cm
     deepest = np.zeros(int(labels.max(initial=0)) + 2)
     np.maximum.at(deepest, labels + 1, inner)
-    core = (inner >= np.minimum(core_cm, 0.5 * deepest[labels + 1])) & seeds
-    if split:  # the skin side's cores against the others', each grown alone: a signed field
-        return _split_field(n, pairs, by_cost, core, labels)
+    return (inner >= np.minimum(core_cm, 0.5 * deepest[labels + 1])) & seeds
+
+
+def _grown(n: int, pairs: np.ndarray, by_cost, labels: np.ndarray,
+           core: np.ndarray) -> np.ndarray:  # fmt: skip
+    """``labels`` re-grown over the faces from their ``core`` faces (``_cores``): every face
+    reached takes the label of the core nearest by cost (``by_cost``; -2 where none reaches)."""
+    a, b = pairs[:, 0], pairs[:, 1]
     outside = np.zeros(n, bool)  # core faces with a face outside the cores beside them
     outside[a[~core[b]]] = outside[b[~core[a]]] = True
     _, grown = _grow(by_cost, core, labels, fronts=core & outside)
@@ -653,9 +657,12 @@ def grown_regions(centres, normals, template: np.ndarray, frame: Frame,
     labels = np.where(whole, labels, -1)
     # both growths search the same two graphs: built once
     by_length, by_cost = _graph(n, pairs, length), _graph(n, pairs, cost)
-    split = _grown(n, pairs, by_length, by_cost, labels, CORE_CM, whole, split=True)
+    # the skin side's cores against the others', each grown alone: a signed field
+    split_cores = _cores(n, pairs, by_length, labels, CORE_CM, whole)
+    split = _split_field(n, pairs, by_cost, split_cores, labels)
     skin_side = np.where(split == -2, labels >= 0, split == 1)
-    grown = _grown(n, pairs, by_length, by_cost, labels, REGION_CORE_CM, whole & (labels >= 0))
+    region_cores = _cores(n, pairs, by_length, labels, REGION_CORE_CM, whole & (labels >= 0))
+    grown = _grown(n, pairs, by_cost, labels, region_cores)
     skin_side &= whole & (grown >= 0)
     if frame.slit is not None and len(frame.slit) == n:
         skin_side &= ~frame.slit

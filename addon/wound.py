@@ -426,6 +426,7 @@ def plan(obj, s: Settings, also_faces: np.ndarray | None = None) -> Plan:
 # more the raised margin moved the halo's rendered fall-off, test_look's halo test, off);
 # the ages not named here do not swell (the oedema is gone once the wound scabs).
 SWELL_MM = {"fresh": 1.0, "clotted": 0.6}
+SWELL_FROM = 0.4  # the halo weight below which the skin is not swollen
 
 
 def swell_scene_units(obj, s: Settings) -> float:
@@ -449,9 +450,6 @@ def swell_weights(vlev, L: int, mask, halo) -> np.ndarray:
     band[np.asarray(vlev) >= L] = 0.0
     steps = skin.WEIGHT_STEPS
     return (np.round(np.clip(band, 0.0, 1.0) * steps) / steps).astype(np.float32)
-
-
-SWELL_FROM = 0.4  # the halo weight below which the skin is not swollen
 
 
 def look_weights(vlev, L: int, rim, vuv, s: Settings):
