@@ -12,15 +12,6 @@ use crate::topology::next;
 use crate::topology::patch::{LocalFace, LocalVertex, Patch};
 use crate::{Anchor, ChartKind, Shape, Step, TagOptions, Topology};
 
-/// How far round a level's box the patch is grown before the level is tagged, in level steps
-/// (the longest anchor vector). Without it, the chart's radius of a vertex near the last
-/// level's rim could exceed its edge-path distance in the whole mesh (the shortest path leaves
-/// the patch): up to 1.089x on the 12k hard scans and 1.085x on cheburashka. With one step it
-/// is 1.000x on the hard scans, but a few tags on homer and cheburashka keep paths that leave
-/// the patch (up to 1.065x over 150 seed faces, docs/evaluation.md), for 10 % more
-/// instructions per level-8 tag.
-const SETTLE_MARGIN: f64 = 1.0;
-
 /// Relative tolerance of the box tests, scaled by the seed's anchor-vector length.
 const REL_TOL: f64 = 1e-9;
 /// The interior angles a seed quad may have for `Shape::Seed`: 30 to 150 degrees.
@@ -105,7 +96,6 @@ impl<'a> Leveling<'a> {
         let uv = &self.chart.uv;
         self.open.retain(|&lv| !prev.contains(uv[lv.idx()], tol));
         let mut outer = candidates(&prev, &self.vectors, self.tol);
-        let margin = SETTLE_MARGIN * self.vectors.iter().map(|v| v.length()).fold(0.0, f64::max);
         for _ in 0..=EMPTY_LEVEL_RETRIES {
             let radius = self.vectors.map(|v| v.length() * SNAP_FRACTION);
             self.grow_to_cover(&outer, radius.iter().copied().fold(0.0, f64::max), 0.0, mt);
@@ -118,10 +108,16 @@ impl<'a> Leveling<'a> {
                 |u| self.usable_vertex(u),
                 self.tol,
             );
-            // The patch covers the box and a level step round it, so that the chart's
-            // distances to the level's vertices are settled by every path through the faces
-            // round it (the next level would grow them; the last level needs them too).
-            self.grow_to_cover(&quad, 0.0, margin, mt);
+            // The patch covers the disc round the seed through the box's farthest corner, so
+            // that the chart's distance to each of the level's vertices is settled by every
+            // path shorter than it: a vertex on such a path is charted no farther than the
+            // path's length, so it is inside the disc and the patch reaches it. Without it the
+            // radius of a vertex near the last level's rim could exceed its edge-path distance
+            // in the whole mesh (the shortest path leaves the patch): up to 1.089x on the 12k
+            // hard scans and 1.085x on cheburashka; a box widened by a level step still left
+            // 1.065x on cheburashka (docs/evaluation.md).
+            let reach = quad.0.iter().map(|c| c.length()).fold(0.0, f64::max);
+            self.grow_to_cover(&quad, 0.0, reach, mt);
             let ring = Ring { inner: prev, outer: quad, tol: self.tol };
             let faces = mt.tag_level(self, i, &ring);
             if !faces.is_empty() {
@@ -149,10 +145,11 @@ impl<'a> Leveling<'a> {
         None
     }
 
-    /// Grows the patch ring by ring until no frontier vertex lies in `quad` widened by `margin`
-    /// or within `radius` of one of its corners, or the component is used up (ML step 1);
+    /// Grows the patch ring by ring until no frontier vertex lies in `quad`, within `radius` of
+    /// one of its corners or within `reach` of the seed centre, or the component is used up
+    /// (ML step 1);
     /// tells `mt` after each ring.
-    fn grow_to_cover(&mut self, quad: &Quad, radius: f64, margin: f64, mt: &mut impl LevelTagger) {
+    fn grow_to_cover(&mut self, quad: &Quad, radius: f64, reach: f64, mt: &mut impl LevelTagger) {
         // Per local vertex: 0 not judged yet, 1 in the box or a corner disc, 2 outside. A
         // vertex is judged once per call, however many steps the frontier takes round it.
         let mut judged = vec![0u8; self.patch.num_vertices()];
@@ -164,12 +161,14 @@ impl<'a> Leveling<'a> {
             for &lv in &self.patch.frontier {
                 let j = &mut judged[lv.idx()];
                 if *j == 0 {
-                    // The box itself, and discs of the snap radius round its corners (where
-                    // anchors are looked for); not the whole box widened, which would grow a
-                    // ring too many.
+                    // The box itself, discs of the snap radius round its corners (where
+                    // anchors are looked for; not the whole box widened, which would grow a
+                    // ring too many), and the disc of radius `reach` round the seed.
                     let (x, n) = (chart.uv[lv.idx()], chart.normal(lv));
                     let inside = (!planar || faces_up(n, up))
-                        && (quad.contains(x, tol + margin) || quad.0.iter().any(|c| c.distance(x) <= radius));
+                        && (quad.contains(x, tol)
+                            || x.length() <= reach
+                            || quad.0.iter().any(|c| c.distance(x) <= radius));
                     *j = if inside { 1 } else { 2 };
                 }
                 any |= *j == 1;

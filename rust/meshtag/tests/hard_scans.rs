@@ -82,8 +82,9 @@ fn robust_tags_keep_every_promise_on_hard_scans() {
 fn the_exp_chart_keeps_its_distance_bounds_on_hard_scans() {
     let (mut worst_chord, mut worst_patch, mut worst_mesh) = (f64::INFINITY, 0.0f64, 0.0f64);
     let (mut vertices, mut over_mesh) = (0usize, 0usize);
-    // Scans 1 and 2: before the patch was grown a level step round each box, a shortest path
-    // round the last level left the patch (up to 1.09 x the edge path over the whole mesh).
+    // Scans 1 and 2: before the patch covered the disc through each box's farthest corner, a
+    // shortest path round the last level left the patch (up to 1.09 x the edge path over the
+    // whole mesh).
     for (kind, scan_seed) in
         [1, 2, 5].into_iter().flat_map(|n| [(HardScanKind::Head, n), (HardScanKind::Face, n)])
     {
