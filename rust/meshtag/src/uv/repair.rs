@@ -59,6 +59,9 @@ pub(crate) fn flip_free_uv(
 /// sigma1/sigma2 of a repaired cheek at level 6 goes from 1.294 to 1.155 with 5 sweeps over
 /// the whole region, 1.138 with 20.
 const POLISH_SWEEPS: usize = 10;
+/// A whole-region mean-value embedding more distorted than this (area-weighted sigma1 /
+/// sigma2) is compared with the uniform one on the circle.
+const GLOBAL_GOOD: f64 = 1.5;
 const POLISH_RINGS: usize = 4;
 
 /// [`flip_free_uv`] without the polish, for a `uv` that folds `flipped` faces; `edges` and
@@ -242,9 +245,22 @@ fn unfold_uv(
     let relaxed: Vec<DVec2> = uv.to_vec();
     uv.copy_from_slice(&original);
     if let Some(mapped) = mean_value_embedding(faces, positions, boundary, edges, &original) {
-        uv.copy_from_slice(&mapped);
         report.global = true;
         report.moved = n as u32;
+        // Mean-value weights from faces in space can crowd a large region's interior into a
+        // corner of the squircle (sigma1/sigma2 24.8 on one 65k-face region of the hard head,
+        // where the uniform map on the circle gives 2.85): a distorted one is compared with
+        // that, and the better kept.
+        let distortion = conformal_distortion(faces, positions, &mapped);
+        uv.copy_from_slice(&original);
+        if distortion > GLOBAL_GOOD
+            && tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv)
+            && conformal_distortion(faces, positions, uv) < distortion
+        {
+            report.circle = true;
+        } else {
+            uv.copy_from_slice(&mapped);
+        }
         return report;
     }
     uv.copy_from_slice(&original);
