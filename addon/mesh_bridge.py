@@ -12,6 +12,8 @@ it costs: ``docs/addon.md``, "Topology cache", "Edit Mode trust" and "Spot check
 from __future__ import annotations
 
 import itertools
+import operator
+from collections import deque
 from dataclasses import dataclass, field
 
 import bpy
@@ -392,6 +394,18 @@ class MeshArrays:
 # Region helpers: O(size of the region), numpy only.
 
 
+def not_in(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The elements of ``a`` not in ``b`` (sorted), in ``a``'s order: ``np.setdiff1d(a, b,
+    assume_unique=True)`` for a sorted ``b``, by binary search instead of a sort of both
+    (a level change makes some fifty of these)."""
+    a = np.asarray(a)
+    if len(b) == 0 or len(a) == 0:
+        return a.copy()
+    at = np.searchsorted(b, a)
+    at[at == len(b)] = 0
+    return a[b[at] != a]
+
+
 def face_corners(md: MeshData, faces: np.ndarray) -> np.ndarray:
     """Corner indices of ``faces``, face after face (int64)."""
     faces = np.asarray(faces, dtype=np.int64)
@@ -520,7 +534,7 @@ def set_group(vg, old: np.ndarray, new: np.ndarray, weights: np.ndarray | None =
     """
     if weights is None and len(old) == len(new) and np.array_equal(old, new):
         return
-    gone = np.setdiff1d(old, new, assume_unique=True)
+    gone = not_in(old, new)
     if len(gone):
         vg.remove(gone.tolist())
     if len(new) == 0:
@@ -646,7 +660,7 @@ class EditMeshWriter:
     def set_group(self, vg, old, new, weights=None):
         gi = vg.index
         verts, dl = self.bm.verts, self.deform
-        for v in np.setdiff1d(old, new, assume_unique=True).tolist():
+        for v in not_in(old, new).tolist():
             dv = verts[v][dl]
             if gi in dv:
                 del dv[gi]
@@ -659,21 +673,24 @@ class EditMeshWriter:
 
     def ensure_face_layers(self, fills: dict) -> None:
         """Create the INT face layers ``fills`` names that are missing, each set to its fill
-        value everywhere. A new BMesh layer starts at 0 and BMesh has no bulk write: the one
-        per-element loop over the whole mesh, once per wound and shared by its layers (~4 ms at
-        100k faces, ~40 ms at 1M)."""
+        value everywhere. A new BMesh layer starts at 0 and BMesh has no bulk write: one
+        per-element pass over the whole mesh (``map`` over the faces, no Python loop body)
+        for the first layer of each non-zero fill value, the others of that value copied
+        from it in C (``BMLayerItem.copy_from``), once per wound. At 124k faces, load 4.4:
+        23 ms for the pass against 33 for a ``for`` loop, 6.5 ms for a copy."""
         layers = self.bm.faces.layers.int
-        new = [layers.new(name) for name in fills if layers.get(name) is None]
-        values = [fills[layer.name] for layer in new]
-        todo = [(layer, v) for layer, v in zip(new, values, strict=True) if v != 0]
-        if len(todo) == 1:
-            ((layer, v),) = todo
-            for f in self.bm.faces:
-                f[layer] = v
-        elif todo:
-            for f in self.bm.faces:
-                for layer, v in todo:
-                    f[layer] = v
+        new = [(layers.new(name), v) for name, v in fills.items() if layers.get(name) is None]
+        filled = {}
+        for layer, v in new:
+            if v == 0:
+                continue
+            if v in filled:
+                layer.copy_from(filled[v])
+                continue
+            faces = self.bm.faces
+            deque(map(operator.setitem, faces, itertools.repeat(layer, len(faces)),
+                      itertools.repeat(v)), maxlen=0)  # fmt: skip
+            filled[v] = layer
 
     def face_ints(self, name, faces):
         layer = self.bm.faces.layers.int.get(name)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mesh_bridge import not_in
+
 
 def has_point_floats(writer, name: str) -> bool:
     """Whether the mesh has FLOAT point attribute ``name`` (the edit BMesh's float layer)."""
@@ -21,7 +23,7 @@ def set_point_floats(writer, name: str, old: np.ndarray, new: np.ndarray, values
     vertices ``old`` that leave (created, 0 elsewhere, if missing); the other vertices keep
     their values, and nothing is written when there is nothing to set."""
     values = np.asarray(values, dtype=np.float32)
-    gone = np.setdiff1d(old, new)
+    gone = np.unique(not_in(old, new))
     if not len(gone) and not len(new) and has_point_floats(writer, name):
         return
     bm = getattr(writer, "bm", None)

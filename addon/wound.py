@@ -266,6 +266,12 @@ def level_step(obj, s: Settings) -> float | str:
     return skin.mm_to_scene_units(float(s.level_size), _scale_length(obj))
 
 
+_COS_SIN = (
+    np.cos(np.radians(np.arange(0.0, 90.0, 0.5))),
+    np.sin(np.radians(np.arange(0.0, 90.0, 0.5))),
+)
+
+
 def size_mm(md, rim: np.ndarray, seed: int, scale_length: float) -> tuple[float, float]:
     """The wound's length and width in millimetres: the sides of the smallest rectangle that
     holds its rim vertices ``rim`` projected on the seed face's plane (tried every half degree),
@@ -274,19 +280,20 @@ def size_mm(md, rim: np.ndarray, seed: int, scale_length: float) -> tuple[float,
     p = md.positions[rim].astype(np.float64)
     ring = md.positions[md.corner_vert[md.offsets[seed] : md.offsets[seed + 1]]].astype(np.float64)
     centre = ring.mean(axis=0)
-    n = np.zeros(3)
-    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):  # Newell's normal
-        n += np.cross(a - centre, b - centre)
+    # Newell's normal: the sum of the fan's cross products, in one call
+    n = np.cross(ring - centre, np.roll(ring, -1, axis=0) - centre).sum(axis=0)
     if len(p) < 3 or not np.linalg.norm(n) > 0.0:
         return 0.0, 0.0
     n /= np.linalg.norm(n)
     u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)
-    q = (p - centre) @ np.stack([u, np.cross(n, u)]).T
-    t = np.radians(np.arange(0.0, 90.0, 0.5))
-    along = q @ np.stack([np.cos(t), np.sin(t)])  # (rim, angles)
-    across = q @ np.stack([-np.sin(t), np.cos(t)])
-    a, b = np.ptp(along, axis=0), np.ptp(across, axis=0)
+    d = p - centre
+    x, y = (d @ u)[:, None], (d @ np.cross(n, u))[:, None]
+    cos, sin = _COS_SIN
+    along = x * cos + y * sin  # (rim, angles), by broadcasting: a (rim, 2) @ (2, angles)
+    across = y * cos - x * sin  # product took 5x as long
+    a = along.max(axis=0) - along.min(axis=0)
+    b = across.max(axis=0) - across.min(axis=0)
     best = int(np.argmin(a * b))
     mm = 1000.0 * scale_length
     return float(max(a[best], b[best]) * mm), float(min(a[best], b[best]) * mm)
@@ -575,8 +582,10 @@ def _remember_place(obj, w: str) -> None:
 
 
 def forget_written() -> None:
-    """A file was loaded: its undo history is gone, so is what it may ask back."""
+    """A file was loaded: its undo history is gone, so is what it may ask back (and the
+    materials ``_new_material`` may copy)."""
     _WRITTEN.clear()
+    _MADE.clear()
 
 
 def _stamp_for(entry, state: dict) -> int:
@@ -670,13 +679,99 @@ def _release(obj, writer, entry, slot: int, leaving, cur, saved) -> np.ndarray:
 EMPTY_SLOT = "WS_empty_slot"  # (no package name in the sources: test_addon_packaging)
 
 
+def _originals(me, saved) -> dict | None:
+    """Slot index -> material (None: an empty slot or none yet) of the slots ``saved`` names
+    (-1: slot 0); what ``_set_originals`` makes a wound material wrap."""
+    if saved is None:
+        return None
+    slots = np.unique(np.where(np.asarray(saved) < 0, 0, saved)).tolist()
+    return {int(i): (me.materials[i] if 0 <= i < len(me.materials) else None) for i in slots}
+
+
 def _set_originals(me, mat, saved_attr: str, saved) -> None:
     """Make wound material ``mat`` wrap the materials in the slots ``saved`` names."""
-    if saved is None:
-        return
-    slots = np.unique(np.where(np.asarray(saved) < 0, 0, saved)).tolist()
-    originals = {int(i): (me.materials[i] if 0 <= i < len(me.materials) else None) for i in slots}
-    material.set_originals(mat, saved_attr, originals)
+    originals = _originals(me, saved)
+    if originals is not None:
+        material.set_originals(mat, saved_attr, originals)
+
+
+# The wound materials made since the file was loaded: material name -> (its wound's name,
+# the material's ``session_uid``, its node and link counts as the add-on left them). A new
+# wound's material is a copy of one of them that still has those nodes and links, wrapping
+# the same originals if one does (``Material.copy`` copies the node tree; the original
+# groups are shared, and ``material.remove`` drops a group with its last user), retuned with
+# ``material.update``: 11 ms on the hard head (load 4-5) against 30-35 for a copy of the
+# template, its originals built and every value set.
+_MADE: dict[str, tuple[str, int, int, int]] = {}
+MADE_MAX = 16
+
+
+def _originals_key(originals: dict) -> str:
+    # as ``material.set_originals`` keys them; were its key another, no material would match
+    # and any one would be copied (``set_originals`` then rebuilds what differs)
+    return ";".join(f"{i}={m.name if m else ''}" for i, m in sorted(originals.items()))
+
+
+def _material_source(originals: dict | None):
+    """``(material, wound name)``: a wound material made in this session, as it was made
+    (its node and link counts), to copy; one wrapping ``originals`` if there is one."""
+    key = _originals_key(originals) if originals is not None else None
+    found = None
+    for name, (w, uid, nodes, links) in reversed(list(_MADE.items())):
+        mat = bpy.data.materials.get(name)
+        if mat is None or mat.session_uid != uid or mat.library is not None:
+            continue
+        if mat.node_tree is None:
+            continue
+        tree = mat.node_tree
+        if len(tree.nodes) != nodes or len(tree.links) != links:
+            continue  # edited since: its tree is not the add-on's
+        if mat.get("wound_look_version") != material.VERSION:
+            continue
+        if key is None or mat.get(material.ORIGINALS) == key:
+            return mat, w
+        found = found or (mat, w)
+    return found
+
+
+def _made(w: str, mat) -> None:
+    tree = mat.node_tree
+    _MADE[mat.name] = (w, mat.session_uid, len(tree.nodes), len(tree.links))
+
+
+def _new_material(w: str, n: dict, s: Settings, image, originals: dict | None):
+    """Wound ``w``'s new material ``w`` for settings ``s``, wrapping ``originals`` (None: none
+    yet, ``_set_originals`` sets them): a copy of a material made before (``_MADE``) with its
+    attribute and UV map names turned into ``w``'s, else ``material.build``."""
+    found = _material_source(originals)
+    if found is None:
+        mat = material.build(
+            w, n["depth"], n["uv"], s.region, s.wound_type, image,
+            mask_group=n["mask"], halo_group=n["halo"], saved_attr=n["saved"], bed=n["bed"],
+            age=s.age, skin_tone=s.skin_tone, seed=int(s.face), originals=originals,
+        )  # fmt: skip
+    else:
+        src, src_w = found
+        mat = src.copy()
+        mat.name = w
+        mat.use_fake_user = False
+        theirs, mine = names(src_w, 0), names(w, 0)
+        rename = {theirs[k]: mine[k] for k in mine if isinstance(mine[k], str)}
+        for node in mat.node_tree.nodes:
+            for prop in ("attribute_name", "uv_map"):
+                value = getattr(node, prop, None)
+                if value in rename:
+                    setattr(node, prop, rename[value])
+        material.update(
+            mat, s.region, s.wound_type, image, age=s.age, skin_tone=s.skin_tone,
+            seed=int(s.face),
+        )  # fmt: skip
+        if originals is not None:
+            material.set_originals(mat, n["saved"], originals)
+    _made(w, mat)
+    while len(_MADE) > MADE_MAX:
+        del _MADE[next(iter(_MADE))]
+    return mat
 
 
 def _slot_of(me, mat) -> int:
@@ -876,7 +971,10 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
         for i, layer in enumerate(me.uv_layers):
             if layer.active_render:
                 active_render = i
-        me.uv_layers.new(name=n["uv"], do_init=False)
+        # a UV map is a FLOAT2 corner attribute: made as one, in Edit Mode the edit BMesh
+        # gains that one loop layer (``uv_layers.new`` also adds the pin layer and Blender's
+        # UV selection layers, each reallocating every corner: 3-5x the time at 124k faces)
+        me.attributes.new(n["uv"], "FLOAT2", "CORNER")
         if active >= 0:
             me.uv_layers.active_index = active
         if active_render is not None:
@@ -886,11 +984,10 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     # material: one slot, on the tagged faces; each face remembers what it showed before
     mat = entry.material if entry.material is not None else bpy.data.materials.get(w)
     if mat is None:
-        mat = material.build(
-            w, n["depth"], n["uv"], s.region, s.wound_type, image,
-            mask_group=n["mask"], halo_group=n["halo"], saved_attr=n["saved"], bed=n["bed"],
-            age=s.age, skin_tone=s.skin_tone, seed=int(s.face),
-        )  # fmt: skip
+        # what it will wrap: for a new wound the materials its faces show now (a wound
+        # rebuilt without its material learns them from ``W_saved_material`` below)
+        originals = None if len(prev_faces) else _originals(me, writer.get_material(p.faces))
+        mat = _new_material(w, n, s, image, originals)
     else:
         material.update(
             mat, s.region, s.wound_type, image, age=s.age, skin_tone=s.skin_tone,
@@ -908,8 +1005,8 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
         slot = len(me.materials) - 1
     new_faces = np.sort(p.faces)
     old_faces = np.unique(prev_faces)
-    leaving = np.setdiff1d(old_faces, new_faces, assume_unique=True)
-    entering = np.setdiff1d(new_faces, old_faces, assume_unique=True)
+    leaving = mesh_bridge.not_in(old_faces, new_faces)
+    entering = mesh_bridge.not_in(new_faces, old_faces)
     cur_leaving = writer.get_material(leaving)
     cur_entering = writer.get_material(entering)
     saved_leaving = writer.face_ints(n["saved"], leaving)
@@ -926,6 +1023,8 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     writer.set_material(change[differs], values[differs])
     # the wound material wraps the materials its faces showed before it
     _set_originals(me, mat, n["saved"], writer.face_ints(n["saved"], p.faces))
+    if mat.name in _MADE:  # as the add-on left it
+        _made(w, mat)
 
     _displace(obj, w, p.depth)  # the displacement, live
     _swell(obj, w, swell_scene_units(obj, s))
@@ -945,7 +1044,7 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
 def _changes(old_v, old_x, new_v, new_x) -> tuple[np.ndarray, np.ndarray]:
     """``(gone, differs)``: the vertices of sorted ``old_v`` not in sorted ``new_v``, and per
     vertex of ``new_v`` whether its value ``new_x`` is new or differs from its ``old_x``."""
-    gone = np.setdiff1d(old_v, new_v, assume_unique=True)
+    gone = mesh_bridge.not_in(old_v, new_v)
     if len(old_v) == 0:
         return gone, np.ones(len(new_v), dtype=bool)
     at = np.minimum(np.searchsorted(old_v, new_v), len(old_v) - 1)
