@@ -287,6 +287,7 @@ def look(
         "p_wid": scar_width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
         "p_follow": (1.0 - a["scar"]) if wound_type == "laceration" else 0.0,
+        "p_follow_depth": (1.0 - a["scar"]) if wound_type in ("laceration", "deep") else 0.0,
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
         "p_rim": t["rim"] * (1.0 - a["scar"]),
         "p_waxy": t["waxy"] * (1.0 - a["scar"]),
@@ -642,7 +643,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 24
+VERSION = 25
 
 
 def _template():
@@ -741,8 +742,13 @@ def _template():
     # ... and a cut's colour reaches wherever its geometry is cut: the mesh's outline (its seed
     # face's vertices cut to full depth even where a slit narrower than the faces passes them
     # by), or the cut's wall showed as a dark tick of shaded skin by the slit (``p_follow``)
-    m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi),
-               b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]))  # fmt: skip
+    # ... and a steep wound's colour reaches wherever its geometry dips (``p_follow_depth``:
+    # the Displace modifier's depth, interpolated over each face, above 0): the walls between
+    # a cut vertex and the uncut ring round it are the wound's, not skin shaded into dark
+    # spikes where the per-pixel outline stops short of the mesh's
+    follow = b.math("MAXIMUM", b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]),
+                    b.math("MULTIPLY", b.ramp(depth, 0.0, 0.03), P["p_follow_depth"]))  # fmt: skip
+    m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi), follow)
     m = b.math("MULTIPLY", m, inside_mesh, name="wound cover")
 
     # layers by depth: epidermis edge -> dermis (pink to red with depth) -> fat lobules
@@ -821,18 +827,26 @@ def _template():
     striae.inputs["Detail"].default_value = 2.0
     width_noise = b.noise(b.scaled(tex_uv, 1.2, 9.0), 1.0, 1.0, "striae widths")
     lo = b.math("ADD", 0.4, b.math("MULTIPLY", width_noise, 0.4))
-    stroke = b.noise(b.scaled(tex_uv, 2.0, 14.0), 1.0, 3.0, "strokes")
+    # strokes short against the abrasion (most under a fifth of its length: at a third to a
+    # half they ran its whole length as combed hair), denser in some places than in others
+    # (the pool noise: scratches bunch where the skin met the surface hardest)
+    stroke = b.noise(b.scaled(tex_uv, 6.0, 14.0), 1.0, 3.0, "strokes")
     stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], lo, b.math("ADD", lo, 0.18)),
                    b.ramp(stroke, 0.4, 0.5))  # fmt: skip
     stria = b.math(
         "MULTIPLY", stria, b.ramp(width_noise, 0.7, 0.35, 0.3, 1.0)
     )  # (narrower, stronger)
+    pool_noise = b.noise(tex_uv, 4.0, 3.0, "pool noise")
+    dense = b.ramp(pool_noise, 0.3, 0.55, 0.3, 1.0)
+    stria = b.math("MULTIPLY", stria, dense)
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
     col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
-    # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two
-    # together a strong contrast across the angle, which Cycles' few samples do not wash out)
+    # between the striae, the ridges of the scraped papillary dermis: paler, pinker, where the
+    # strokes run and the scratches bunch (unbroken pale lines between the dark ones over the
+    # whole abrasion combed it like hair)
     ridge = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.4, 0.2), P["p_scratch"])
-    col = b.mix(b.math("MULTIPLY", ridge, 0.8), col, (0.88, 0.42, 0.33, 1.0))
+    ridge = b.math("MULTIPLY", ridge, b.math("MULTIPLY", b.ramp(stroke, 0.35, 0.5), dense))
+    col = b.mix(b.math("MULTIPLY", ridge, 0.7), col, (0.88, 0.42, 0.33, 1.0))
     pin_node = b.node("ShaderNodeTexVoronoi", "pinpoints", feature="F1")
     b.link(tex_uv, pin_node.inputs["Vector"])
     pin_node.inputs["Scale"].default_value = 32.0
@@ -966,7 +980,6 @@ def _template():
 
     # blood: pools in the bed (deeper = more), wet when fresh, crust when dry; a crust cover
     # (an abrasion's in strips along its striae)
-    pool_noise = b.noise(tex_uv, 4.0, 3.0, "pool noise")
     fill = b.math("MULTIPLY", depth, b.math("MULTIPLY", P["p_blood"], 0.7))
     pool = b.ramp(b.math("ADD", pool_noise, fill), 0.6, 0.7)
     pool = b.math("MULTIPLY", pool, b.math("MULTIPLY", P["p_blood"], 2.0), clamp=True)

@@ -28,7 +28,7 @@ import numpy as np
 OUTLINES = {
     "abrasion": (0.80, 0.62, 0.22, 3.0, 0.35),
     "laceration": (0.84, 0.20, 0.30, 6.0, 1.0),
-    "deep": (0.62, 0.58, 0.14, 3.5, 0.30),
+    "deep": (0.62, 0.58, 0.14, 3.5, 0.60),
     "burn_partial": (0.62, 0.56, 0.22, 2.5, 0.30),
     "burn_full": (0.56, 0.52, 0.26, 3.0, 0.25),
 }
@@ -179,10 +179,13 @@ def outline(
     depth = inside * inside * (3.0 - 2.0 * inside)
     # an uneven bed
     depth = depth * (1.0 + 0.15 * fbm(uv * 7.0, seed + 11))
-    if wound_type == "abrasion":  # scratches along the angle: grooves across the width
+    if wound_type == "abrasion":  # scratches along the angle: grooves across the width,
+        # short and of varied depth (grooves the abrasion's length, each as deep as the next,
+        # shaded it as combed hair)
         q = uv * 2.0 - 1.0
-        groove = value_noise(np.stack([q[:, 0] * 1.5, q[:, 1] * 14.0], 1), seed + 5)
-        depth = depth * (0.75 + 0.25 * groove)
+        groove = value_noise(np.stack([q[:, 0] * 6.0, q[:, 1] * 14.0], 1), seed + 5)
+        strength = smoothstep(0.5 + value_noise(q * 2.5, seed + 9))
+        depth = depth * (0.75 + 0.25 * groove * strength)
     depth = np.clip(depth, 0.0, 1.0)
     halo = halo_weight(uv, wound_type, seed, HALO[wound_type] * HALO_SPREAD_MAX)
     halo = np.maximum(halo, mask)

@@ -310,16 +310,16 @@ def test_shape_module_is_deterministic_and_bounded():
 # The halo (erythema / bruise) on the bundled head: soft, from the outline, no face edges
 
 
-def head_wound(wound_type, level=3, **props):
-    """The bundled head with one wound on its left cheek, a camera square on to it, and the
-    faces' wound number per face (1 on the footprint)."""
+def head_wound(wound_type, level=3, point=(0.0451, -0.0873, 0.075), region="cheek", **props):
+    """The bundled head with one wound on its left cheek (or at ``point``), a camera square on
+    to it, and the faces' wound number per face (1 on the footprint)."""
     from conftest import open_fixture
 
     obj = open_fixture("head.blend", "Head")
     me = obj.data
     c = np.array([p.center[:] for p in me.polygons])
-    face = int(np.argmin(np.linalg.norm(c - np.array([0.0451, -0.0873, 0.075]), axis=1)))
-    add(obj, face, level=level, wound_type=wound_type, region="cheek", **props)
+    face = int(np.argmin(np.linalg.norm(c - np.array(point), axis=1)))
+    add(obj, face, level=level, wound_type=wound_type, region=region, **props)
     lv = np.empty(len(me.polygons), np.int32)
     me.attributes["Wound_level"].data.foreach_get("value", lv)
     size = float(np.ptp(c[lv >= 0], axis=0).max())
@@ -1214,3 +1214,123 @@ def test_a_full_burns_scar_is_raised_and_red_a_partial_burns_flatter_and_mostly_
     assert full["relief"] > 2.0 * part["relief"], f"the partial burn's scar is as raised: {stats}"
     assert full["red"] > part["red"] + 4.0, f"the partial burn's scar is as red: {stats}"
     assert part["pigment"] > part["red"], f"the partial burn's scar is not mostly pigment: {stats}"
+
+
+CHIN = (0.0, -0.097, 0.0124)  # the demo's deep wound (docs/demo_spec.json, "Gash")
+
+
+def evaluated_tilt(obj):
+    """Per triangle of the mesh: the cosine between its normal before and after the
+    modifiers (the cut and the swelling)."""
+
+    def normals(me):
+        me.calc_loop_triangles()
+        t = np.zeros(len(me.loop_triangles) * 3, np.int32)
+        me.loop_triangles.foreach_get("vertices", t)
+        co = np.zeros(len(me.vertices) * 3)
+        me.vertices.foreach_get("co", co)
+        co, t = co.reshape(-1, 3), t.reshape(-1, 3)
+        n = np.cross(co[t[:, 1]] - co[t[:, 0]], co[t[:, 2]] - co[t[:, 0]])
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+    before = normals(obj.data)
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    after = normals(ev.to_mesh())
+    ev.to_mesh_clear()
+    return (before * after).sum(1)
+
+
+def test_the_demo_chin_crater_has_walls_its_faces_can_show(wound):
+    """The demo's deep wound on the chin (level 2, 3 mm levels: a 6 mm crater over 2 mm
+    faces). With the depth whole 0.3 outline units inside the outline, one ring of faces fell
+    by 4.6 mm: edges at 74°, the rim's normals tilted into the crater, and the swelling and the
+    smooth shading drew dark spikes round it. Its walls spread over the rings of faces inside
+    (``shape.OUTLINES``' wall 0.6): no edge steeper than 2.2 mm a mm (3.5 before) and at most
+    10 triangles tilted past 72° by the modifiers (24 before), none turned over."""
+    obj, _ = head_wound("deep", level=2, point=CHIN, region="chin", level_size=3.0)
+    me, entry = obj.data, obj.wounds[0]
+    vg = obj.vertex_groups[f"{entry.name}_depth"]
+    depth = np.zeros(len(me.vertices))
+    for v in me.vertices:
+        for g in v.groups:
+            if g.group == vg.index:
+                depth[v.index] = g.weight
+    depth_mm = -obj.modifiers[entry.name].strength * 1000.0
+    assert depth_mm > 4.0, f"the chin's crater is only {depth_mm:.1f} mm deep"
+    co = np.array([v.co[:] for v in me.vertices]) * 1000.0
+    e = np.array([ed.vertices[:] for ed in me.edges])
+    drop = np.abs(depth[e[:, 0]] - depth[e[:, 1]]) * depth_mm
+    slope = drop / np.linalg.norm(co[e[:, 0]] - co[e[:, 1]], axis=1)
+    assert slope.max() < 2.2, f"a crater wall at {slope.max():.2f} mm a mm"
+    tilt = evaluated_tilt(obj)
+    assert tilt.min() > 0.0, "a face turned over by the cut"
+    assert (tilt < 0.3).sum() <= 10, f"{(tilt < 0.3).sum()} triangles tilted past 72°"
+
+
+def test_the_demo_chin_crater_has_no_dark_spikes_round_it(wound, tmp_path):
+    """Lit from above, the skin just outside the demo chin crater's colour shows no dark
+    spikes (its walls, tilted by the cut, shaded as skin where the per-pixel outline stopped
+    short of the mesh's dip): the wound's colour reaches wherever the geometry dips
+    (``p_follow_depth``), and the walls spread over the faces inside."""
+    obj, _ = head_wound("deep", level=2, point=CHIN, region="chin", level_size=3.0)
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 128
+    scene.cycles.samples = 16
+    from mathutils import Vector
+
+    cam, sun = scene.camera, bpy.data.objects["Sun"]
+    bpy.context.view_layer.update()
+    normal = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))
+    towards = (normal + Vector((0.0, 0.0, 0.8))).normalized()
+    sun.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
+    sun.data.energy = 3.0
+    after = render(tmp_path, "after")
+    nt = bpy.data.materials["Wound"].node_tree
+    sun.hide_render, world = True, scene.world
+    scene.world = None
+    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
+    sun.hide_render, scene.world = False, world
+    bpy.ops.object.mode_set(mode="EDIT")
+    assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
+    object_mode()
+    before = render(tmp_path, "before")
+    c_a, c_b = lab(display(after)), lab(display(before))
+    assert inside.sum() > 150, "the crater fills too little of the view to judge"
+    near = dilate(inside, 5) & ~dilate(inside, 1)
+    greyer = np.hypot(c_a[..., 1], c_a[..., 2]) < np.hypot(c_b[..., 1], c_b[..., 2]) + 4.0
+    spikes = near & (c_a[..., 0] < c_b[..., 0] - 10.0) & greyer
+    # (86 of 523 such pixels with the steep walls and the per-pixel outline alone; 39 of 613)
+    assert spikes.sum() < 0.1 * near.sum(), f"dark spikes round the crater: {spikes.sum()} px"
+
+
+def test_an_abrasions_scratches_are_short_strokes_of_varied_density_not_combed_stripes(
+    wound, tmp_path
+):
+    """Not combed hair: an abrasion's scratches (the ``stria`` factor, flat) are strokes much
+    shorter than the abrasion, most under a fifth of its length, and they lie denser in some
+    places than in others (the share of stria pixels in 12-pixel blocks of the abrasion
+    varies)."""
+    _, _, inside, _ = look_of(tmp_path, "abrasion")
+    nt = bpy.data.materials["Wound"].node_tree
+    stria = emitted(tmp_path, "stria", nt.nodes["stria"].outputs[0])[..., 0]
+    core = erode(inside, 3)
+    ys, xs = np.nonzero(core)
+    if np.ptp(xs) < np.ptp(ys):  # the long axis along x
+        stria, core = stria.T, core.T
+        ys, xs = xs, ys
+    on = stria > 0.25
+    lengths = []
+    for y in range(ys.min() + 2, ys.max() - 2, 2):
+        cols = np.flatnonzero(core[y])
+        lengths += list(runs(on[y, cols[0] : cols[-1] + 1])[0])
+    long = float(np.ptp(xs))
+    p50, p90 = np.percentile(lengths, [50, 90]) / long
+    blocks = [(y, x) for y in range(ys.min(), ys.max() - 11, 12)
+              for x in range(xs.min(), xs.max() - 11, 12)]  # fmt: skip
+    density = np.array([on[y : y + 12, x : x + 12].mean() for y, x in blocks
+                        if core[y : y + 12, x : x + 12].all()])  # fmt: skip
+    cv = float(density.std() / density.mean())
+    # (the strokes at a third to a half of the abrasion's length: p90 0.33, density cv 0.40)
+    assert p90 < 0.2, f"scratches the abrasion's length: p50 {p50:.2f}, p90 {p90:.2f} of it"
+    assert p50 < 0.08, f"long scratches: p50 {p50:.2f} of the abrasion's length"
+    assert cv > 0.6, f"scratches spread evenly over the abrasion: density cv {cv:.2f}"
