@@ -195,7 +195,9 @@ HALO_BRUISE = {"abrasion": 0.5, "laceration": 0.25, "deep": 0.85, "burn_partial"
 
 # a burn's crust: an eschar's dark, a partial burn's serous crust amber-brown
 BURN_CRUST = {"burn_full": (0.10, 0.05, 0.03), "burn_partial": (0.30, 0.13, 0.045)}
-FAT = (0.84, 0.66, 0.36)  # pale yellow (0.80, 0.56, 0.17 read as an orange paint)
+# the yellow of subcutaneous fat (0.80, 0.56, 0.17 read as an orange paint; 0.84, 0.66, 0.36,
+# with tops lighter still, as white rice grains)
+FAT = (0.80, 0.60, 0.22)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
@@ -771,7 +773,10 @@ def _template():
     col = b.mix(f_derm, shallow, dermis)
     col = b.mix(b.math("MULTIPLY", peel, 0.6), col, SHEET)
     # the cut epidermis: a pale margin just inside the outline, broken (``p_rim``: cuts only)
+    # (a band: past the per-pixel outline, where the colour follows the geometry's dip, the
+    # wall shows the dermis by its depth, not a wide pale ring)
     rim_f = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.6, 1.0, 0.0), P["p_rim"])
+    rim_f = b.math("MULTIPLY", rim_f, b.ramp(m_in, 0.3, 0.45))
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(peel_noise, 0.3, 0.55), clamp=True)
     # ... along its sides only: near a slit's tips the band just inside the outline spans the
     # whole slit, and a pale band across it broke the tip off as a dash
@@ -787,14 +792,17 @@ def _template():
     lob_cell = b.node("ShaderNodeSeparateColor")
     b.link(lob_node.outputs["Color"], lob_cell.inputs[0])
     lob_r = b.math("DIVIDE", lob_node.outputs["Distance"],
-                   b.math("ADD", 0.38, b.math("MULTIPLY", lob_cell.outputs[0], 0.22)))  # fmt: skip
+                   b.math("ADD", 0.5, b.math("MULTIPLY", lob_cell.outputs[0], 0.25)))  # fmt: skip
     lobe = b.ramp(lob_r, 1.0, 0.8)  # 1 inside a lobule, 0 on the septa
-    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.93, 0.84, 0.62, 1.0))
+    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.90, 0.74, 0.40, 1.0))
     fat_col = b.mix(b.math("MULTIPLY", bed_noise, 0.2), fat_col, (0.55, 0.16, 0.10, 1.0))
     fascia = b.ramp(sheet_noise, 0.5, 0.62)
     fat_col = b.mix(b.math("MULTIPLY", fascia, 0.45), fat_col, (0.72, 0.44, 0.40, 1.0))
     lobule = b.mix(lobe, P["p_septa"], fat_col)
     f_fat = b.ramp(depth, 2.0, 2.1, name="fat")
+    # ... and inside the per-pixel outline, away from its margin: past it, where the colour
+    # follows the geometry's dip, the crater's walls show the dermis, not lobules cut by the edge
+    f_fat = b.math("MULTIPLY", f_fat, b.ramp(m_in, 0.55, 0.75))
     col = b.mix(f_fat, col, lobule)
     fat_f = b.math(
         "MULTIPLY",

@@ -28,10 +28,18 @@ import numpy as np
 OUTLINES = {
     "abrasion": (0.80, 0.62, 0.22, 3.0, 0.35),
     "laceration": (0.84, 0.20, 0.30, 6.0, 1.0),
-    "deep": (0.62, 0.58, 0.14, 3.5, 0.60),
+    "deep": (0.62, 0.58, 0.14, 3.5, 0.30),
     "burn_partial": (0.62, 0.56, 0.22, 2.5, 0.30),
     "burn_full": (0.56, 0.52, 0.26, 3.0, 0.25),
 }
+
+# a wall spans at least WALL_SPAN vertex spacings (estimated from the number of vertices on the
+# chart's square: 2 / sqrt(n) chart units), up to WALL_MAX outline units: on faces as coarse as
+# the crater (the demo's chin: a 6 mm crater over 2 mm faces) a wall 0.3 wide dropped one ring
+# of faces by most of the depth, edges at 74 degrees, and shaded into dark spikes round it
+# (wider than 0.6, the ring next to the seed's vertices, cut to full depth, fell steeply again)
+WALL_SPAN = 2.0
+WALL_MAX = 0.6
 
 MASK_RAMP = 0.10  # half width of the mask's ramp across the outline, in outline units
 # ... and at least this many chart units across a narrow outline, so a slit's mask reaches the
@@ -168,7 +176,9 @@ def outline(
     d = outline_distance(uv, wound_type, seed)
     ramp = max(MASK_RAMP, MASK_RAMP_CHART / OUTLINES[wound_type][1])
     mask = np.clip((1.0 + ramp - d) / (2.0 * ramp), 0.0, 1.0)
-    wall = OUTLINES[wound_type][4]
+    spacing = 2.0 / np.sqrt(max(len(uv), 1))
+    wall = max(OUTLINES[wound_type][4],
+               min(WALL_MAX, WALL_SPAN * spacing / OUTLINES[wound_type][1]))  # fmt: skip
     if wound_type == "laceration":
         # the bed of a slit narrower than the faces round it: a groove reaching the vertices
         # either side (as its mask does), not single vertices cut down into spikes

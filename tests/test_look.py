@@ -1121,7 +1121,8 @@ def test_a_full_burn_shades_through_a_partial_zone_into_an_uneven_muted_hyperaem
 
 def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth(wound, tmp_path):
     """Not yellow paint flecks round the crater: where the bed reaches the subcutis, the fat
-    shows as pale yellow lobules (the albedo light, only moderately saturated), rounded (each
+    shows as yellow lobules (the albedo light and clearly yellow: C* 40-65, hue 70-95°; at
+    C* 35 they read as white rice grains), rounded (each
     a compact blob), glistening (low roughness), in the bed's depth only (none where the
     crater is shallow), and partly covered (they fill only part of the deep bed)."""
     _, _, inside, _ = look_of(tmp_path, "deep", aspect=1.0)
@@ -1139,8 +1140,9 @@ def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth
     assert shallow > 0.35, f"fat in the crater's walls: at depth {shallow:.2f}"
     deep_bed = core & (depth > 0.5)
     assert fat.sum() < 0.7 * deep_bed.sum(), "the fat is bare: no blood or fascia over it"
-    assert np.median(c[..., 0][fat]) > 70.0 and np.median(chroma[fat]) < 42.0, (
-        f"not pale: L* {np.median(c[..., 0][fat]):.1f}, C* {np.median(chroma[fat]):.1f}"
+    lum_f, chroma_f, hue_f = (float(np.median(x[fat])) for x in (c[..., 0], chroma, hue))
+    assert lum_f > 65.0 and 40.0 < chroma_f < 65.0 and 70.0 < hue_f < 95.0, (
+        f"not the yellow of fat: L* {lum_f:.1f}, C* {chroma_f:.1f}, hue {hue_f:.0f}°"
     )
     sizes = components(fat)
     blobs = sizes[sizes >= 8]
@@ -1244,9 +1246,10 @@ def test_the_demo_chin_crater_has_walls_its_faces_can_show(wound):
     """The demo's deep wound on the chin (level 2, 3 mm levels: a 6 mm crater over 2 mm
     faces). With the depth whole 0.3 outline units inside the outline, one ring of faces fell
     by 4.6 mm: edges at 74°, the rim's normals tilted into the crater, and the swelling and the
-    smooth shading drew dark spikes round it. Its walls spread over the rings of faces inside
-    (``shape.OUTLINES``' wall 0.6): no edge steeper than 2.2 mm a mm (3.5 before) and at most
-    10 triangles tilted past 72° by the modifiers (24 before), none turned over."""
+    smooth shading drew dark spikes round it. Its walls spread over two vertex spacings
+    inside (``shape.WALL_SPAN``, up to 0.6 outline units): no edge steeper than 2.2 mm a mm
+    (3.5 before) and at most 10 triangles tilted past 72° by the modifiers (24 before), none
+    turned over."""
     obj, _ = head_wound("deep", level=2, point=CHIN, region="chin", level_size=3.0)
     me, entry = obj.data, obj.wounds[0]
     vg = obj.vertex_groups[f"{entry.name}_depth"]
