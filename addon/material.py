@@ -745,11 +745,12 @@ def _template():
     # face's vertices cut to full depth even where a slit narrower than the faces passes them
     # by), or the cut's wall showed as a dark tick of shaded skin by the slit (``p_follow``)
     # ... and a steep wound's colour reaches wherever its geometry dips (``p_follow_depth``:
-    # the Displace modifier's depth, interpolated over each face, above 0): the walls between
-    # a cut vertex and the uncut ring round it are the wound's, not skin shaded into dark
-    # spikes where the per-pixel outline stops short of the mesh's
+    # the Displace modifier's depth, interpolated over each face, from 0.12 of it on): the
+    # walls between a cut vertex and the uncut ring round it are the wound's, not skin shaded
+    # into dark spikes where the per-pixel outline stops short of the mesh's (from 0 on, a face
+    # with one cut corner was coloured whole, and the outline ran along the faces' edges)
     follow = b.math("MAXIMUM", b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]),
-                    b.math("MULTIPLY", b.ramp(depth, 0.0, 0.03), P["p_follow_depth"]))  # fmt: skip
+                    b.math("MULTIPLY", b.ramp(depth, 0.12, 0.3), P["p_follow_depth"]))  # fmt: skip
     m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi), follow)
     m = b.math("MULTIPLY", m, inside_mesh, name="wound cover")
 
