@@ -195,7 +195,9 @@ HALO_BRUISE = {"abrasion": 0.5, "laceration": 0.25, "deep": 0.85, "burn_partial"
 
 # a burn's crust: an eschar's dark, a partial burn's serous crust amber-brown
 BURN_CRUST = {"burn_full": (0.10, 0.05, 0.03), "burn_partial": (0.30, 0.13, 0.045)}
-FAT = (0.84, 0.66, 0.36)  # pale yellow (0.80, 0.56, 0.17 read as an orange paint)
+# the yellow of subcutaneous fat (0.80, 0.56, 0.17 read as an orange paint; 0.84, 0.66, 0.36,
+# with tops lighter still, as white rice grains)
+FAT = (0.80, 0.60, 0.22)
 SEPTA = (0.45, 0.10, 0.06)
 BLOOD = (0.13, 0.006, 0.006)
 CRUST = (0.07, 0.018, 0.010)
@@ -287,6 +289,7 @@ def look(
         "p_wid": scar_width,
         "p_taper": 0.5 if wound_type == "laceration" else 0.0,
         "p_follow": (1.0 - a["scar"]) if wound_type == "laceration" else 0.0,
+        "p_follow_depth": (1.0 - a["scar"]) if wound_type in ("laceration", "deep") else 0.0,
         "p_island": t["island"] * (1.0 - 0.5 * a["scar"]),
         "p_rim": t["rim"] * (1.0 - a["scar"]),
         "p_waxy": t["waxy"] * (1.0 - a["scar"]),
@@ -642,7 +645,7 @@ def build(
 
 
 TEMPLATE = ".W look template"
-VERSION = 24
+VERSION = 25
 
 
 def _template():
@@ -741,8 +744,14 @@ def _template():
     # ... and a cut's colour reaches wherever its geometry is cut: the mesh's outline (its seed
     # face's vertices cut to full depth even where a slit narrower than the faces passes them
     # by), or the cut's wall showed as a dark tick of shaded skin by the slit (``p_follow``)
-    m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi),
-               b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]))  # fmt: skip
+    # ... and a steep wound's colour reaches wherever its geometry dips (``p_follow_depth``:
+    # the Displace modifier's depth, interpolated over each face, from 0.12 of it on): the
+    # walls between a cut vertex and the uncut ring round it are the wound's, not skin shaded
+    # into dark spikes where the per-pixel outline stops short of the mesh's (from 0 on, a face
+    # with one cut corner was coloured whole, and the outline ran along the faces' edges)
+    follow = b.math("MAXIMUM", b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]),
+                    b.math("MULTIPLY", b.ramp(depth, 0.12, 0.3), P["p_follow_depth"]))  # fmt: skip
+    m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi), follow)
     m = b.math("MULTIPLY", m, inside_mesh, name="wound cover")
 
     # layers by depth: epidermis edge -> dermis (pink to red with depth) -> fat lobules
@@ -765,7 +774,10 @@ def _template():
     col = b.mix(f_derm, shallow, dermis)
     col = b.mix(b.math("MULTIPLY", peel, 0.6), col, SHEET)
     # the cut epidermis: a pale margin just inside the outline, broken (``p_rim``: cuts only)
+    # (a band: past the per-pixel outline, where the colour follows the geometry's dip, the
+    # wall shows the dermis by its depth, not a wide pale ring)
     rim_f = b.math("MULTIPLY", b.ramp(m_in, 0.5, 0.6, 1.0, 0.0), P["p_rim"])
+    rim_f = b.math("MULTIPLY", rim_f, b.ramp(m_in, 0.3, 0.45))
     rim_f = b.math("MULTIPLY", rim_f, b.ramp(peel_noise, 0.3, 0.55), clamp=True)
     # ... along its sides only: near a slit's tips the band just inside the outline spans the
     # whole slit, and a pale band across it broke the tip off as a dash
@@ -781,14 +793,17 @@ def _template():
     lob_cell = b.node("ShaderNodeSeparateColor")
     b.link(lob_node.outputs["Color"], lob_cell.inputs[0])
     lob_r = b.math("DIVIDE", lob_node.outputs["Distance"],
-                   b.math("ADD", 0.38, b.math("MULTIPLY", lob_cell.outputs[0], 0.22)))  # fmt: skip
+                   b.math("ADD", 0.5, b.math("MULTIPLY", lob_cell.outputs[0], 0.25)))  # fmt: skip
     lobe = b.ramp(lob_r, 1.0, 0.8)  # 1 inside a lobule, 0 on the septa
-    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.93, 0.84, 0.62, 1.0))
+    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.90, 0.74, 0.40, 1.0))
     fat_col = b.mix(b.math("MULTIPLY", bed_noise, 0.2), fat_col, (0.55, 0.16, 0.10, 1.0))
     fascia = b.ramp(sheet_noise, 0.5, 0.62)
     fat_col = b.mix(b.math("MULTIPLY", fascia, 0.45), fat_col, (0.72, 0.44, 0.40, 1.0))
     lobule = b.mix(lobe, P["p_septa"], fat_col)
     f_fat = b.ramp(depth, 2.0, 2.1, name="fat")
+    # ... and inside the per-pixel outline, away from its margin: past it, where the colour
+    # follows the geometry's dip, the crater's walls show the dermis, not lobules cut by the edge
+    f_fat = b.math("MULTIPLY", f_fat, b.ramp(m_in, 0.55, 0.75))
     col = b.mix(f_fat, col, lobule)
     fat_f = b.math(
         "MULTIPLY",
@@ -821,18 +836,26 @@ def _template():
     striae.inputs["Detail"].default_value = 2.0
     width_noise = b.noise(b.scaled(tex_uv, 1.2, 9.0), 1.0, 1.0, "striae widths")
     lo = b.math("ADD", 0.4, b.math("MULTIPLY", width_noise, 0.4))
-    stroke = b.noise(b.scaled(tex_uv, 2.0, 14.0), 1.0, 3.0, "strokes")
+    # strokes short against the abrasion (most under a fifth of its length: at a third to a
+    # half they ran its whole length as combed hair), denser in some places than in others
+    # (the pool noise: scratches bunch where the skin met the surface hardest)
+    stroke = b.noise(b.scaled(tex_uv, 6.0, 14.0), 1.0, 3.0, "strokes")
     stria = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], lo, b.math("ADD", lo, 0.18)),
                    b.ramp(stroke, 0.4, 0.5))  # fmt: skip
     stria = b.math(
         "MULTIPLY", stria, b.ramp(width_noise, 0.7, 0.35, 0.3, 1.0)
     )  # (narrower, stronger)
+    pool_noise = b.noise(tex_uv, 4.0, 3.0, "pool noise")
+    dense = b.ramp(pool_noise, 0.3, 0.55, 0.3, 1.0)
+    stria = b.math("MULTIPLY", stria, dense)
     stria_f = b.math("MULTIPLY", stria, P["p_scratch"], name="stria")
     col = b.mix(b.math("MULTIPLY", stria_f, 0.95), col, (0.12, 0.008, 0.007, 1.0))
-    # between the striae, the ridges of the scraped papillary dermis: paler, pinker (the two
-    # together a strong contrast across the angle, which Cycles' few samples do not wash out)
+    # between the striae, the ridges of the scraped papillary dermis: paler, pinker, where the
+    # strokes run and the scratches bunch (unbroken pale lines between the dark ones over the
+    # whole abrasion combed it like hair)
     ridge = b.math("MULTIPLY", b.ramp(striae.outputs["Fac"], 0.4, 0.2), P["p_scratch"])
-    col = b.mix(b.math("MULTIPLY", ridge, 0.8), col, (0.88, 0.42, 0.33, 1.0))
+    ridge = b.math("MULTIPLY", ridge, b.math("MULTIPLY", b.ramp(stroke, 0.35, 0.5), dense))
+    col = b.mix(b.math("MULTIPLY", ridge, 0.7), col, (0.88, 0.42, 0.33, 1.0))
     pin_node = b.node("ShaderNodeTexVoronoi", "pinpoints", feature="F1")
     b.link(tex_uv, pin_node.inputs["Vector"])
     pin_node.inputs["Scale"].default_value = 32.0
@@ -966,7 +989,6 @@ def _template():
 
     # blood: pools in the bed (deeper = more), wet when fresh, crust when dry; a crust cover
     # (an abrasion's in strips along its striae)
-    pool_noise = b.noise(tex_uv, 4.0, 3.0, "pool noise")
     fill = b.math("MULTIPLY", depth, b.math("MULTIPLY", P["p_blood"], 0.7))
     pool = b.ramp(b.math("ADD", pool_noise, fill), 0.6, 0.7)
     pool = b.math("MULTIPLY", pool, b.math("MULTIPLY", P["p_blood"], 2.0), clamp=True)

@@ -33,6 +33,14 @@ OUTLINES = {
     "burn_full": (0.56, 0.52, 0.26, 3.0, 0.25),
 }
 
+# a wall spans at least WALL_SPAN vertex spacings (estimated from the number of vertices on the
+# chart's square: 2 / sqrt(n) chart units), up to WALL_MAX outline units: on faces as coarse as
+# the crater (the demo's chin: a 6 mm crater over 2 mm faces) a wall 0.3 wide dropped one ring
+# of faces by most of the depth, edges at 74 degrees, and shaded into dark spikes round it
+# (wider than 0.6, the ring next to the seed's vertices, cut to full depth, fell steeply again)
+WALL_SPAN = 2.0
+WALL_MAX = 0.6
+
 MASK_RAMP = 0.10  # half width of the mask's ramp across the outline, in outline units
 # ... and at least this many chart units across a narrow outline, so a slit's mask reaches the
 # vertices either side of it and the material's slit (gated by the mask) is not cut into dashes
@@ -168,7 +176,9 @@ def outline(
     d = outline_distance(uv, wound_type, seed)
     ramp = max(MASK_RAMP, MASK_RAMP_CHART / OUTLINES[wound_type][1])
     mask = np.clip((1.0 + ramp - d) / (2.0 * ramp), 0.0, 1.0)
-    wall = OUTLINES[wound_type][4]
+    spacing = 2.0 / np.sqrt(max(len(uv), 1))
+    wall = max(OUTLINES[wound_type][4],
+               min(WALL_MAX, WALL_SPAN * spacing / OUTLINES[wound_type][1]))  # fmt: skip
     if wound_type == "laceration":
         # the bed of a slit narrower than the faces round it: a groove reaching the vertices
         # either side (as its mask does), not single vertices cut down into spikes
@@ -179,10 +189,13 @@ def outline(
     depth = inside * inside * (3.0 - 2.0 * inside)
     # an uneven bed
     depth = depth * (1.0 + 0.15 * fbm(uv * 7.0, seed + 11))
-    if wound_type == "abrasion":  # scratches along the angle: grooves across the width
+    if wound_type == "abrasion":  # scratches along the angle: grooves across the width,
+        # short and of varied depth (grooves the abrasion's length, each as deep as the next,
+        # shaded it as combed hair)
         q = uv * 2.0 - 1.0
-        groove = value_noise(np.stack([q[:, 0] * 1.5, q[:, 1] * 14.0], 1), seed + 5)
-        depth = depth * (0.75 + 0.25 * groove)
+        groove = value_noise(np.stack([q[:, 0] * 6.0, q[:, 1] * 14.0], 1), seed + 5)
+        strength = smoothstep(0.5 + value_noise(q * 2.5, seed + 9))
+        depth = depth * (0.75 + 0.25 * groove * strength)
     depth = np.clip(depth, 0.0, 1.0)
     halo = halo_weight(uv, wound_type, seed, HALO[wound_type] * HALO_SPREAD_MAX)
     halo = np.maximum(halo, mask)
