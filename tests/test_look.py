@@ -857,21 +857,17 @@ def test_a_scar_has_a_soft_margin_a_sheen_and_the_skins_colour(wound, tmp_path):
     assert np.median(lab(after)[..., 0][core]) > np.median(lab(before)[..., 0][core]), "not pale"
 
 
-def test_a_laceration_is_one_unbroken_slit_without_ticks_on_its_edges(wound, tmp_path):
-    """The demo's cut on the head's coarse cheek (aspect 3, 60°), lit from above: its dark
-    red runs unbroken to both tips (a pale band across a tip broke it into dashes), and the
-    skin just outside its outline has no dark ticks (a cut's walls, folded along the coarse
-    faces past the slit's colour)."""
-    import math
-
-    obj, _ = head_wound("laceration", aspect=3.0, angle=math.radians(60), level_size=2.5)
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = 160
-    scene.cycles.samples = 16
-    sun = bpy.data.objects["Sun"]
+def lit_from_above_and_removed(tmp_path, size: int):
+    """The head's one wound rendered (``size``² px, 16 samples) lit from above the view, not
+    head-on, so that a wall tilted by the cut shades dark: ``(after, before, inside)``, the
+    render with the wound and after Remove Wound (CIE Lab), and the pixels the wound's colour
+    covers (its ``wound cover`` emitted alone)."""
     from mathutils import Vector
 
-    cam = scene.camera
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = size
+    scene.cycles.samples = 16
+    cam, sun = scene.camera, bpy.data.objects["Sun"]
     bpy.context.view_layer.update()
     normal = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))  # towards the camera
     towards = (normal + Vector((0.0, 0.0, 0.8))).normalized()  # from above, not head-on
@@ -887,7 +883,18 @@ def test_a_laceration_is_one_unbroken_slit_without_ticks_on_its_edges(wound, tmp
     assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
     object_mode()
     before = render(tmp_path, "before")
-    c_a, c_b = lab(display(after)), lab(display(before))
+    return lab(display(after)), lab(display(before)), inside
+
+
+def test_a_laceration_is_one_unbroken_slit_without_ticks_on_its_edges(wound, tmp_path):
+    """The demo's cut on the head's coarse cheek (aspect 3, 60°), lit from above: its dark
+    red runs unbroken to both tips (a pale band across a tip broke it into dashes), and the
+    skin just outside its outline has no dark ticks (a cut's walls, folded along the coarse
+    faces past the slit's colour)."""
+    import math
+
+    head_wound("laceration", aspect=3.0, angle=math.radians(60), level_size=2.5)
+    c_a, c_b, inside = lit_from_above_and_removed(tmp_path, 160)
     lum_a, lum_b = c_a[..., 0], c_b[..., 0]
     assert inside.sum() > 60, "the slit fills too little of the view to judge"
     red = inside & (lum_a < lum_b - 15.0)
@@ -1161,11 +1168,9 @@ def runs(line):
     return on, off
 
 
-def test_an_abrasions_striae_vary_in_spacing_width_length_and_strength(wound, tmp_path):
-    """Not a comb: the scratches (the ``stria`` factor, flat) vary in their spacing and width
-    across the abrasion, in their length along it, and in their strength. Measured on lines
-    across the long axis (the widths of the striae and of the gaps between them) and along it
-    (the strokes' lengths): coefficients of variation."""
+def abrasion_stria(tmp_path):
+    """A flat abrasion's ``stria`` factor per pixel and the pixels well inside its outline
+    (``core``), turned so that its long axis runs along x, with the core's rows and columns."""
     _, _, inside, _ = look_of(tmp_path, "abrasion")
     nt = bpy.data.materials["Wound"].node_tree
     stria = emitted(tmp_path, "stria", nt.nodes["stria"].outputs[0])[..., 0]
@@ -1174,6 +1179,15 @@ def test_an_abrasions_striae_vary_in_spacing_width_length_and_strength(wound, tm
     if np.ptp(xs) < np.ptp(ys):  # the long axis along x
         stria, core = stria.T, core.T
         ys, xs = xs, ys
+    return stria, core, ys, xs
+
+
+def test_an_abrasions_striae_vary_in_spacing_width_length_and_strength(wound, tmp_path):
+    """Not a comb: the scratches (the ``stria`` factor, flat) vary in their spacing and width
+    across the abrasion, in their length along it, and in their strength. Measured on lines
+    across the long axis (the widths of the striae and of the gaps between them) and along it
+    (the strokes' lengths): coefficients of variation."""
+    stria, core, ys, xs = abrasion_stria(tmp_path)
     on = stria > 0.25
     widths, gaps, lengths = [], [], []
     for x in range(xs.min() + 4, xs.max() - 4, 4):
@@ -1275,29 +1289,8 @@ def test_the_demo_chin_crater_has_no_dark_spikes_round_it(wound, tmp_path):
     spikes (its walls, tilted by the cut, shaded as skin where the per-pixel outline stopped
     short of the mesh's dip): the wound's colour reaches wherever the geometry dips
     (``p_follow_depth``), and the walls spread over the faces inside."""
-    obj, _ = head_wound("deep", level=2, point=CHIN, region="chin", level_size=3.0)
-    scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = 128
-    scene.cycles.samples = 16
-    from mathutils import Vector
-
-    cam, sun = scene.camera, bpy.data.objects["Sun"]
-    bpy.context.view_layer.update()
-    normal = cam.matrix_world.to_3x3() @ Vector((0.0, 0.0, 1.0))
-    towards = (normal + Vector((0.0, 0.0, 0.8))).normalized()
-    sun.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
-    sun.data.energy = 3.0
-    after = render(tmp_path, "after")
-    nt = bpy.data.materials["Wound"].node_tree
-    sun.hide_render, world = True, scene.world
-    scene.world = None
-    inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
-    sun.hide_render, scene.world = False, world
-    bpy.ops.object.mode_set(mode="EDIT")
-    assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
-    object_mode()
-    before = render(tmp_path, "before")
-    c_a, c_b = lab(display(after)), lab(display(before))
+    head_wound("deep", level=2, point=CHIN, region="chin", level_size=3.0)
+    c_a, c_b, inside = lit_from_above_and_removed(tmp_path, 128)
     assert inside.sum() > 150, "the crater fills too little of the view to judge"
     near = dilate(inside, 5) & ~dilate(inside, 1)
     greyer = np.hypot(c_a[..., 1], c_a[..., 2]) < np.hypot(c_b[..., 1], c_b[..., 2]) + 4.0
@@ -1313,14 +1306,7 @@ def test_an_abrasions_scratches_are_short_strokes_of_varied_density_not_combed_s
     shorter than the abrasion, most under a fifth of its length, and they lie denser in some
     places than in others (the share of stria pixels in 12-pixel blocks of the abrasion
     varies)."""
-    _, _, inside, _ = look_of(tmp_path, "abrasion")
-    nt = bpy.data.materials["Wound"].node_tree
-    stria = emitted(tmp_path, "stria", nt.nodes["stria"].outputs[0])[..., 0]
-    core = erode(inside, 3)
-    ys, xs = np.nonzero(core)
-    if np.ptp(xs) < np.ptp(ys):  # the long axis along x
-        stria, core = stria.T, core.T
-        ys, xs = xs, ys
+    stria, core, ys, xs = abrasion_stria(tmp_path)
     on = stria > 0.25
     lengths = []
     for y in range(ys.min() + 2, ys.max() - 2, 2):
