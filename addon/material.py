@@ -555,14 +555,16 @@ def original_group(mat) -> bpy.types.ShaderNodeTree:
 ORIGINALS = "wound_originals"  # the material's custom property: slot -> original's name
 
 
-def _originals_key(originals: dict) -> str:
+def originals_key(originals: dict) -> str:
+    """How a wound material records the originals it wraps (``ORIGINALS``): slot index ->
+    material name, ``None`` an empty slot."""
     return ";".join(f"{i}={m.name if m else ''}" for i, m in sorted(originals.items()))
 
 
 def set_originals(mat, saved_attr: str, originals: dict) -> None:
     """Make ``mat`` wrap ``originals`` (slot index -> material or None), picked per face by the
     INT face attribute ``saved_attr``. Nothing is rebuilt when they are what it wraps."""
-    key = _originals_key(originals)
+    key = originals_key(originals)
     if mat.get(ORIGINALS) == key:
         return
     nt = mat.node_tree

@@ -706,16 +706,10 @@ _MADE: dict[str, tuple[str, int, int, int]] = {}
 MADE_MAX = 16
 
 
-def _originals_key(originals: dict) -> str:
-    # as ``material.set_originals`` keys them; were its key another, no material would match
-    # and any one would be copied (``set_originals`` then rebuilds what differs)
-    return ";".join(f"{i}={m.name if m else ''}" for i, m in sorted(originals.items()))
-
-
 def _material_source(originals: dict | None):
     """``(material, wound name)``: a wound material made in this session, as it was made
     (its node and link counts), to copy; one wrapping ``originals`` if there is one."""
-    key = _originals_key(originals) if originals is not None else None
+    key = material.originals_key(originals) if originals is not None else None
     found = None
     for name, (w, uid, nodes, links) in reversed(list(_MADE.items())):
         mat = bpy.data.materials.get(name)
