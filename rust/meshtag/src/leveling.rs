@@ -147,8 +147,7 @@ impl<'a> Leveling<'a> {
 
     /// Grows the patch ring by ring until no frontier vertex lies in `quad`, within `radius` of
     /// one of its corners or within `reach` of the seed centre, or the component is used up
-    /// (ML step 1);
-    /// tells `mt` after each ring.
+    /// (ML step 1); tells `mt` after each ring.
     fn grow_to_cover(&mut self, quad: &Quad, radius: f64, reach: f64, mt: &mut impl LevelTagger) {
         // Per local vertex: 0 not judged yet, 1 in the box or a corner disc, 2 outside. A
         // vertex is judged once per call, however many steps the frontier takes round it.

@@ -59,10 +59,10 @@ pub(crate) fn flip_free_uv(
 /// sigma1/sigma2 of a repaired cheek at level 6 goes from 1.294 to 1.155 with 5 sweeps over
 /// the whole region, 1.138 with 20.
 const POLISH_SWEEPS: usize = 10;
+const POLISH_RINGS: usize = 4;
 /// A whole-region mean-value embedding more distorted than this (area-weighted sigma1 /
 /// sigma2) is compared with the uniform one on the circle.
 const GLOBAL_GOOD: f64 = 1.5;
-const POLISH_RINGS: usize = 4;
 
 /// [`flip_free_uv`] without the polish, for a `uv` that folds `flipped` faces; `edges` and
 /// `boundary` are the region's [`super::edge_counts`] and [`super::rim_of`] them.
@@ -249,10 +249,9 @@ fn unfold_uv(
         report.moved = n as u32;
         // Mean-value weights from faces in space can crowd a large region's interior into a
         // corner of the squircle (sigma1/sigma2 24.8 on one 65k-face region of the hard head,
-        // where the uniform map on the circle gives 2.85): a distorted one is compared with
-        // that, and the better kept.
+        // where the uniform map on the circle gives 2.65): a distorted one is compared with
+        // that (`uv` still holds `original`), and the better kept.
         let distortion = conformal_distortion(faces, positions, &mapped);
-        uv.copy_from_slice(&original);
         if distortion > GLOBAL_GOOD
             && tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv)
             && conformal_distortion(faces, positions, uv) < distortion
