@@ -734,9 +734,10 @@ def _made(w: str, mat) -> None:
 
 
 def _new_material(w: str, n: dict, s: Settings, image, originals: dict | None):
-    """Wound ``w``'s new material ``w`` for settings ``s``, wrapping ``originals`` (None: none
-    yet, ``_set_originals`` sets them): a copy of a material made before (``_MADE``) with its
-    attribute and UV map names turned into ``w``'s, else ``material.build``."""
+    """Wound ``w``'s new material ``w`` for settings ``s``: a copy of a material made before
+    (``_MADE``), one wrapping ``originals`` if there is one, with its attribute and UV map
+    names turned into ``w``'s, else ``material.build`` wrapping ``originals`` (None: none yet);
+    ``_write`` then makes it wrap what its faces showed (``_set_originals``)."""
     found = _material_source(originals)
     if found is None:
         mat = material.build(
@@ -760,8 +761,8 @@ def _new_material(w: str, n: dict, s: Settings, image, originals: dict | None):
             mat, s.region, s.wound_type, image, age=s.age, skin_tone=s.skin_tone,
             seed=int(s.face),
         )  # fmt: skip
-        if originals is not None:
-            material.set_originals(mat, n["saved"], originals)
+        # its originals: ``_write`` sets them from the faces' ``W_saved_material`` (a no-op
+        # where the copied material already wraps them)
     _made(w, mat)
     while len(_MADE) > MADE_MAX:
         del _MADE[next(iter(_MADE))]
