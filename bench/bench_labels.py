@@ -1,14 +1,16 @@
 """How well the batch's labels match the look (not a test).
 
     .venv/bin/python bench/bench_labels.py [--size 192] [--samples 8] [--seed 2]
+        [--input blend_fixtures/suzanne_tri.blend] [--types laceration,abrasion] [--level 4]
+        [--regions any]
 
-One batch job on Suzanne (a laceration and an abrasion, level 4, ``--random 2``), then, from
-its saved file, the same camera without the wounds (``wound.remove_wound``) and the label pass
-over the wounds' whole tagged faces (the labels before they followed ``W_mask``). Per pixel
-the CIE76 colour difference between the wounded and the unwounded render; printed: labelled
-pixels, and the share of them that differs visibly (dE > 2), for the outline labels (the
-batch's) and for the whole footprint; and the share of the visibly changed pixels that is
-labelled.
+One batch job (``--random`` one wound per type, on Suzanne by default), then, from its saved
+file, the label pass by the mesh outline alone (``W_mask`` >= 0.5, interpolated: the batch's
+labels before they followed the material's cover) and over the wounds' whole tagged faces, and
+the same camera without the wounds (``wound.remove_wound``). Per pixel the CIE76 colour
+difference between the wounded and the unwounded render; printed: labelled pixels, and the
+share of them that differs visibly (dE > 2), for the batch's labels, the outline and the whole
+footprint; and the share of the visibly changed pixels that is labelled.
 """
 
 from __future__ import annotations
@@ -53,11 +55,16 @@ def main() -> None:
     p.add_argument("--size", type=int, default=192)
     p.add_argument("--samples", type=int, default=8)
     p.add_argument("--seed", type=int, default=2)
+    p.add_argument("--input", default=str(ROOT / "blend_fixtures" / "suzanne_tri.blend"))
+    p.add_argument("--types", default="laceration,abrasion")
+    p.add_argument("--level", type=int, default=4)
+    p.add_argument("--regions", default="any", help="where the wounds go (Suzanne: no face)")
     args = p.parse_args(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else None)
     d = pathlib.Path(tempfile.mkdtemp(prefix="bench_labels_"))
     cmd = [sys.executable, str(ROOT / "addon" / "batch.py"),
-           "--input", str(ROOT / "blend_fixtures" / "suzanne_tri.blend"), "--random", "2",
-           "--seed", str(args.seed), "--type", "laceration,abrasion", "--level", "4",
+           "--input", args.input, "--random", str(len(args.types.split(","))),
+           "--seed", str(args.seed), "--type", args.types, "--level", str(args.level),
+           "--regions", args.regions,
            "--output", str(d / "o.blend"), "--render", str(d / "after.png"),
            "--instances", str(d / "i.png"), "--meta", str(d / "m.json"),
            "--resolution", str(args.size), "--samples", str(args.samples)]  # fmt: skip
@@ -66,6 +73,7 @@ def main() -> None:
     addon = load_addon()  # registered by the loader
     render = importlib.import_module(f"{addon.__name__}.batching.render")
     wound = importlib.import_module(f"{addon.__name__}.wound")
+    placement = importlib.import_module(f"{addon.__name__}.batching.placement")
     bpy.ops.wm.open_mainfile(filepath=str(d / "o.blend"))
     obj = bpy.data.objects[meta["object"]]
     me = obj.data
@@ -77,6 +85,9 @@ def main() -> None:
     with render.label_pass(obj, faces, None, "labels"):
         render.render_to(str(d / "foot.exr"), False)
     footprint = np.rint(render.read_float_image(str(d / "foot.exr"))[..., 0]).astype(int)
+    with render.label_pass(obj, faces, None, "labels", placement.wound_mask(obj, meta["wounds"])):
+        render.render_to(str(d / "outline.exr"), False)
+    outline = np.rint(render.read_float_image(str(d / "outline.exr"))[..., 0]).astype(int)
     for w in meta["wounds"]:
         wound.remove_wound(obj, w["name"])
     render.render_to(str(d / "before.png"), False)
@@ -84,7 +95,11 @@ def main() -> None:
     de = np.linalg.norm(lab(after) - lab(before), axis=-1)
     inst = _read_grey16(d / "i.png")
     changed = de > 2.0
-    rows = [("outline (W_mask >= 0.5)", inst > 0), ("whole footprint", footprint > 0)]
+    rows = [
+        ("the batch's (the material's cover)", inst > 0),
+        ("mesh outline (W_mask >= 0.5)", outline > 0),
+        ("whole footprint", footprint > 0),
+    ]
     print(f"| labels ({args.size} px, {args.samples} samples, seed {args.seed}) | labelled px "
           "| of them dE > 2 | changed px labelled |")  # fmt: skip
     print("|---|---|---|---|")
@@ -95,8 +110,8 @@ def main() -> None:
         print(f"| {name} | {n} | {shows:.1%} | {caught:.1%} |")
     for w in meta["wounds"]:
         k = w["mask_value"]
-        print(f"wound {k} ({w['type']}): outline {(inst == k).sum()} px, "
-              f"footprint {(footprint == k).sum()} px")  # fmt: skip
+        print(f"wound {k} ({w['type']}): labels {(inst == k).sum()} px, outline "
+              f"{(outline == k).sum()} px, footprint {(footprint == k).sum()} px")  # fmt: skip
     print(f"files in {d}")
 
 

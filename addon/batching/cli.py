@@ -366,7 +366,7 @@ class CameraSpec:
     roll: Choice = Choice(values=(0.0,))
     lens: Choice = Choice(values=(50.0,))
     min_visible: float = 0.0
-    min_pixels: int = 1  # with min_visible: labelled pixels (W_mask >= 0.5) each wound needs
+    min_pixels: int = 1  # with min_visible: labelled pixels each wound needs
     min_fraction: float = 0.0  # with min_visible: the same, as a share of the image's pixels
     horizon: tuple = (-85.0, 85.0)  # the view's elevation above the horizontal, clamped to it
     not_visible: str = "resample"

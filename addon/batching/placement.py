@@ -320,8 +320,10 @@ def cut_depth_mm(obj, records: list[dict], meta: list[dict]) -> np.ndarray:
 def wound_mask(obj, records: list[dict]) -> np.ndarray:
     """Per vertex, the wounds' outline: each wound's point attribute ``<name>_mask`` (1 inside
     its outline, 0 on its halo and rim), the largest where two meet. The label pass labels a
-    pixel only where this, interpolated, is at least 0.5. A wound without the attribute (made
-    before the add-on wrote it) counts as 1 on its tagged faces' vertices: labelled whole."""
+    pixel of a face without a wound material only where this, interpolated, is at least 0.5
+    (one with it, by the material's cover); the views sample the faces it reaches. A wound
+    without the attribute (made before the add-on wrote it) counts as 1 on its tagged faces'
+    vertices: labelled whole."""
     me = obj.data
     mask = np.zeros(len(me.vertices), np.float32)
     for r in records:

@@ -46,33 +46,51 @@ def render_to(path: str, verbose: bool) -> None:
 
 
 CUT_ATTR = "WS_batch_cut_mm"  # a temporary point attribute: cut depth in mm, for the pass
-INSIDE_ATTR = "WS_batch_inside"  # and the wounds' outline (``W_mask``): labelled where >= 0.5
+INSIDE_ATTR = "WS_batch_inside"  # the wounds' outline (``W_mask``): labelled where >= 0.5
+# where a face's material is not a wound material
 
 
-def _emission_material(name: str, kind: str, value: int):
+COVER_NODE = "wound cover"  # the wound material's node: how much of the wound a pixel shows
+
+
+def _emission_material(name: str, kind: str, value: int, look=None):
     """A flat emission: ``labels`` emits (value where the interpolated ``INSIDE_ATTR`` is at
     least 0.5, else 0; cut depth mm; view depth), ``normals`` the shading normal in Cycles'
-    camera space (x right, y up, z forward)."""
-    m = bpy.data.materials.new(name)
-    if m.node_tree is None:
-        m.use_nodes = True  # Blender < 5.0
+    camera space (x right, y up, z forward).
+
+    ``look``: a wound material to label by instead (``labels`` only): the pass's material is
+    a copy of it whose output is that emission, with the value where its own ``COVER_NODE``
+    is at least 0.5, the same per-pixel outline its colour is mixed over the skin by."""
+    if look is not None:
+        m = look.copy()
+        m.name = name
+        nodes, links = m.node_tree.nodes, m.node_tree.links
+        for node in [n for n in nodes if n.type == "OUTPUT_MATERIAL"]:
+            nodes.remove(node)
+        cover = nodes[COVER_NODE].outputs[0]
+    else:
+        m = bpy.data.materials.new(name)
+        if m.node_tree is None:
+            m.use_nodes = True  # Blender < 5.0
+        nodes, links = m.node_tree.nodes, m.node_tree.links
+        nodes.clear()
     # Not a light: with emission sampling on, Cycles builds a light tree over every emissive
     # triangle of the head before it renders (1.5-2 s of the pass on the 60k-face head, for
     # a pass that needs no lighting at all)
     m.cycles.emission_sampling = "NONE"
-    nodes, links = m.node_tree.nodes, m.node_tree.links
-    nodes.clear()
     emit = nodes.new("ShaderNodeEmission")
     emit.inputs["Strength"].default_value = 1.0
     if kind == "labels":
         xyz = nodes.new("ShaderNodeCombineXYZ")
-        inside = nodes.new("ShaderNodeAttribute")
-        inside.attribute_type = "GEOMETRY"
-        inside.attribute_name = INSIDE_ATTR
+        if look is None:
+            inside = nodes.new("ShaderNodeAttribute")
+            inside.attribute_type = "GEOMETRY"
+            inside.attribute_name = INSIDE_ATTR
+            cover = inside.outputs["Fac"]
         below = nodes.new("ShaderNodeMath")  # 1 where the outline value is below 0.5
         below.operation = "LESS_THAN"
         below.inputs[1].default_value = 0.5
-        links.new(inside.outputs["Fac"], below.inputs[0])
+        links.new(cover, below.inputs[0])
         label = nodes.new("ShaderNodeMath")  # value * (1 - below): exact 0 or value
         label.operation = "MULTIPLY_ADD"
         label.inputs[1].default_value = -float(value)
@@ -95,8 +113,19 @@ def _emission_material(name: str, kind: str, value: int):
         links.new(geometry.outputs["Normal"], to_camera.inputs["Vector"])
         links.new(to_camera.outputs["Vector"], emit.inputs["Color"])
     out = nodes.new("ShaderNodeOutputMaterial")
+    out.target = "ALL"
     links.new(emit.outputs[0], out.inputs["Surface"])
     return m
+
+
+def wound_look(material) -> bool:
+    """Whether ``material`` is a wound material the label pass can label by (it has the
+    ``COVER_NODE``)."""
+    return (
+        material is not None
+        and material.node_tree is not None
+        and COVER_NODE in material.node_tree.nodes
+    )
 
 
 @contextlib.contextmanager
@@ -106,6 +135,7 @@ def label_pass(
     cut_mm: np.ndarray | None,
     kind: str = "labels",
     inside: np.ndarray | None = None,
+    look: bool = False,
 ):
     """Per-face flat emission, everything else held out; restores the scene after.
 
@@ -116,6 +146,11 @@ def label_pass(
     else 0; cut depth; view-space depth); ``"normals"``: the camera-space normal. Written as
     a 32-bit float EXR, one centred sample per pixel with the Raw view transform, so values
     are exact.
+
+    ``look``: a labelled face whose material is a wound material (``wound_look``) is labelled
+    where that material shows the wound (its cover at least 0.5: the per-pixel outline, the
+    walls a steep wound's colour follows), so that the label is what the render shows; other
+    labelled faces by ``inside``.
     """
     scene = bpy.context.scene
     me = obj.data
@@ -125,7 +160,15 @@ def label_pass(
     saved_scene = _scene_state(scene)
     holdouts = [(o, o.is_holdout) for o in scene.objects if o is not obj]
     lights = [(o, o.hide_render) for o in scene.objects if o.type == "LIGHT"]
-    values = np.unique(labels) if kind == "labels" else np.zeros(1, np.int32)
+    shown = [slot.material for slot in obj.material_slots]  # as rendered, before the links
+    # one pass material per (label, wound material it is labelled by; 0: by ``inside``)
+    by = np.zeros(len(labels), np.int64)
+    if kind == "labels" and look:
+        lookable = np.array([wound_look(m) for m in shown] + [False], bool)
+        face_slot = np.where(saved_mi < len(shown), saved_mi, len(shown))
+        by = np.where((labels > 0) & lookable[face_slot], face_slot + 1, 0)
+    key = (labels.astype(np.int64) * (len(shown) + 1) + by) if kind == "labels" else by
+    keys, face_key = np.unique(key, return_inverse=True)
     materials = []
     temporary = []
     try:
@@ -142,16 +185,16 @@ def label_pass(
                     me.attributes.remove(me.attributes[name])
                 temporary.append(name)
                 me.attributes.new(name, "FLOAT", "POINT").data.foreach_set("value", per_vertex)
-        for value in values:
-            materials.append(_emission_material(f"WoundLabel{int(value)}", kind, int(value)))
+        for k in keys:
+            value, slot = divmod(int(k), len(shown) + 1)
+            name = f"WoundLabel{value}" + (f".{slot - 1}" if slot else "")
+            wound_mat = shown[slot - 1] if slot else None
+            materials.append(_emission_material(name, kind, value, wound_mat))
         for m in materials:
             obj.data.materials.append(m)
         for slot in obj.material_slots:
             slot.link = "DATA"
-        lut = np.zeros(int(values.max()) + 1, np.int32)
-        lut[values] = saved_slots + np.arange(len(values), dtype=np.int32)
-        one_slot = np.full(len(me.polygons), saved_slots, np.int32)
-        mesh_bridge.write_material_index(me, lut[labels] if kind == "labels" else one_slot)
+        mesh_bridge.write_material_index(me, saved_slots + face_key.astype(np.int32))
         me.update()
         for o, _ in holdouts:
             o.is_holdout = True

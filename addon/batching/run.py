@@ -46,10 +46,12 @@ LABEL_KEYS = ("mask", "instances", "semantic", "depth_map", "normal_map", "tissu
 
 
 def label_render(obj, label_faces, cut, outline, verbose: bool, kind: str = "labels"):
-    """One label pass (``render.label_pass``) for the scene's camera, as float pixels."""
+    """One label pass (``render.label_pass``) for the scene's camera, as float pixels: a
+    wound's pixels are those its material shows it on (``look``), ``outline`` where a face
+    has no wound material."""
     with tempfile.TemporaryDirectory() as scratch:
         target = os.path.join(scratch, f"{kind}.exr")
-        with render.label_pass(obj, label_faces, cut, kind, outline):
+        with render.label_pass(obj, label_faces, cut, kind, outline, look=True):
             render.render_to(target, verbose)
         return render.read_float_image(target)
 
