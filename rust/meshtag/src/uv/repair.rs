@@ -240,32 +240,27 @@ fn unfold_uv(
             return report;
         }
     };
-    // Global: Tutte embedding with the boundary loop on a circle. Impossible for a region
-    // that is not consistently oriented: then the local relaxation is the best there is.
+    // Global: the mean-value embedding, or Tutte's uniform one with the boundary loop on a
+    // circle. Impossible for a region that is not consistently oriented: then the local
+    // relaxation is the best there is.
     let relaxed: Vec<DVec2> = uv.to_vec();
     uv.copy_from_slice(&original);
-    if let Some(mapped) = mean_value_embedding(faces, positions, boundary, edges, &original) {
-        report.global = true;
-        report.moved = n as u32;
-        // Mean-value weights from faces in space can crowd a large region's interior into a
-        // corner of the squircle (sigma1/sigma2 24.8 on one 65k-face region of the hard head,
-        // where the uniform map on the circle gives 2.65): a distorted one is compared with
-        // that (`uv` still holds `original`), and the better kept.
-        let distortion = conformal_distortion(faces, positions, &mapped);
-        if distortion > GLOBAL_GOOD
-            && tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv)
-            && conformal_distortion(faces, positions, uv) < distortion
-        {
-            report.circle = true;
-        } else {
-            uv.copy_from_slice(&mapped);
-        }
-        return report;
-    }
-    uv.copy_from_slice(&original);
-    if tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv) {
+    let mapped = mean_value_embedding(faces, positions, boundary, edges, &original);
+    // Mean-value weights from faces in space can crowd a large region's interior into a
+    // corner of the squircle (sigma1/sigma2 24.8 on one 65k-face region of the hard head,
+    // where the uniform map on the circle gives 2.65): a distorted one is compared with the
+    // circle's, and the better kept.
+    let distortion = mapped.as_ref().map(|m| conformal_distortion(faces, positions, m));
+    if distortion.is_none_or(|d| d > GLOBAL_GOOD)
+        && tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv)
+        && distortion.is_none_or(|d| conformal_distortion(faces, positions, uv) < d)
+    {
         report.global = true;
         report.circle = true;
+        report.moved = n as u32;
+    } else if let Some(mapped) = mapped {
+        uv.copy_from_slice(&mapped);
+        report.global = true;
         report.moved = n as u32;
     } else {
         uv.copy_from_slice(&relaxed);
