@@ -46,8 +46,8 @@ def render_to(path: str, verbose: bool) -> None:
 
 
 CUT_ATTR = "WS_batch_cut_mm"  # a temporary point attribute: cut depth in mm, for the pass
-INSIDE_ATTR = "WS_batch_inside"  # the wounds' outline (``W_mask``): labelled where >= 0.5
-# where a face's material is not a wound material
+# and the wounds' outline (``W_mask``): a face without a wound material is labelled where >= 0.5
+INSIDE_ATTR = "WS_batch_inside"
 
 
 COVER_NODE = "wound cover"  # the wound material's node: how much of the wound a pixel shows
@@ -113,12 +113,11 @@ def _emission_material(name: str, kind: str, value: int, look=None):
         links.new(geometry.outputs["Normal"], to_camera.inputs["Vector"])
         links.new(to_camera.outputs["Vector"], emit.inputs["Color"])
     out = nodes.new("ShaderNodeOutputMaterial")
-    out.target = "ALL"
     links.new(emit.outputs[0], out.inputs["Surface"])
     return m
 
 
-def wound_look(material) -> bool:
+def has_cover(material) -> bool:
     """Whether ``material`` is a wound material the label pass can label by (it has the
     ``COVER_NODE``)."""
     return (
@@ -147,7 +146,7 @@ def label_pass(
     a 32-bit float EXR, one centred sample per pixel with the Raw view transform, so values
     are exact.
 
-    ``look``: a labelled face whose material is a wound material (``wound_look``) is labelled
+    ``look``: a labelled face whose material is a wound material (``has_cover``) is labelled
     where that material shows the wound (its cover at least 0.5: the per-pixel outline, the
     walls a steep wound's colour follows), so that the label is what the render shows; other
     labelled faces by ``inside``.
@@ -164,7 +163,7 @@ def label_pass(
     # one pass material per (label, wound material it is labelled by; 0: by ``inside``)
     by = np.zeros(len(labels), np.int64)
     if kind == "labels" and look:
-        lookable = np.array([wound_look(m) for m in shown] + [False], bool)
+        lookable = np.array([has_cover(m) for m in shown] + [False], bool)
         face_slot = np.where(saved_mi < len(shown), saved_mi, len(shown))
         by = np.where((labels > 0) & lookable[face_slot], face_slot + 1, 0)
     key = (labels.astype(np.int64) * (len(shown) + 1) + by) if kind == "labels" else by
