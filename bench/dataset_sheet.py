@@ -41,9 +41,11 @@ JOBS_PER_IMAGE = 3  # wound sets no view frames all together are dropped
 FRONT_REGIONS = "forehead,eyelid,nose,cheek,upper_lip,lower_lip,chin"
 # lengths in mm: the upper part (about half) of each type's default range
 # (``cli.DEFAULT_SIZES_MM``), so that each of several wounds in a view of the whole face
-# covers enough pixels
+# covers enough pixels; full burns past theirs (the default's cigarette burns, 5-10 mm, are
+# about 100 px in a view of the whole face, and at 9-10 mm all but one of them fell under the
+# 0.15 % floor): 15-25 mm, a contact burn's size, the sheet's choice, not a published one
 SIZES_MM = {"abrasion": [25, 40], "laceration": [25, 40], "deep": [18, 25],
-            "burn_partial": [35, 60], "burn_full": [9, 10]}  # fmt: skip
+            "burn_partial": [35, 60], "burn_full": [15, 25]}  # fmt: skip
 
 
 def spec(out: Path, images: int, size: int) -> Path:
