@@ -94,7 +94,8 @@ def test_labels_are_what_the_material_shows_not_the_footprint(labelled):
     """Every labelled pixel is on its wound's footprint, where its material covers the skin
     with the wound (``wound cover`` >= 0.5) and inside its mesh outline (W_mask > 0); every
     covered footprint pixel is labelled; the laceration's halo makes its footprint far larger
-    than its label, and its colour reaches past W_mask 0.5 (the slit's walls), labelled too."""
+    than its label, and its colour (the per-pixel outline, the walls its colour follows)
+    reaches past W_mask 0.5, labelled too (the labels by W_mask >= 0.5 stopped there)."""
     inst, foot, w_mask = labelled["instances"], labelled["footprint"], labelled["w_mask"]
     cover = labelled["cover"] >= 0.5
     assert inst.shape == foot.shape == cover.shape == (H, W)
