@@ -71,6 +71,10 @@ def _hash(ix: np.ndarray, iy: np.ndarray, seed: int) -> np.ndarray:
     return (h & 0xFFFFFF).astype(np.float64) / float(1 << 24)
 
 
+_DX = np.array([[0], [1], [0], [1]], np.int64)  # the corners (0, 0), (1, 0), (0, 1), (1, 1)
+_DY = np.array([[0], [0], [1], [1]], np.int64)
+
+
 def value_noise(p: np.ndarray, seed: int) -> np.ndarray:
     """Smooth value noise of points ``p`` (N, 2), in [-1, 1]."""
     p = np.asarray(p, dtype=np.float64)
@@ -78,10 +82,9 @@ def value_noise(p: np.ndarray, seed: int) -> np.ndarray:
     f = p - i
     f = f * f * (3.0 - 2.0 * f)
     ix, iy = i[:, 0].astype(np.int64), i[:, 1].astype(np.int64)
-    a = _hash(ix, iy, seed)
-    b = _hash(ix + 1, iy, seed)
-    c = _hash(ix, iy + 1, seed)
-    d = _hash(ix + 1, iy + 1, seed)
+    # the four lattice corners of each point in one pass (a numpy call each costs as much as
+    # a few thousand points' work)
+    a, b, c, d = _hash(ix + _DX, iy + _DY, seed)
     x0 = a + (b - a) * f[:, 0]
     x1 = c + (d - c) * f[:, 0]
     return (x0 + (x1 - x0) * f[:, 1]) * 2.0 - 1.0
