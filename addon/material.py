@@ -647,6 +647,8 @@ def build(
 
 
 TEMPLATE = ".W look template"
+# the node whose value mixes the wound over the skin (0..1): the batch labels a pixel by it
+COVER_NODE = "wound cover"
 VERSION = 25
 
 
@@ -754,7 +756,7 @@ def _template():
     follow = b.math("MAXIMUM", b.math("MULTIPLY", b.ramp(mask_raw, 0.6, 0.95), P["p_follow"]),
                     b.math("MULTIPLY", b.ramp(depth, 0.12, 0.3), P["p_follow_depth"]))  # fmt: skip
     m = b.math("MAXIMUM", b.ramp(m_in, m_lo, m_hi), follow)
-    m = b.math("MULTIPLY", m, inside_mesh, name="wound cover")
+    m = b.math("MULTIPLY", m, inside_mesh, name=COVER_NODE)
 
     # layers by depth: epidermis edge -> dermis (pink to red with depth) -> fat lobules
     epi = b.mix(0.45, skin_col, (0.86, 0.72, 0.64, 1.0))  # macerated epidermis: pale skin

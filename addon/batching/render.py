@@ -8,7 +8,7 @@ import os
 import bpy
 import numpy as np
 
-from .. import mesh_bridge
+from .. import material, mesh_bridge
 from .cli import Job, JobError
 from .console import quiet
 
@@ -50,24 +50,22 @@ CUT_ATTR = "WS_batch_cut_mm"  # a temporary point attribute: cut depth in mm, fo
 INSIDE_ATTR = "WS_batch_inside"
 
 
-COVER_NODE = "wound cover"  # the wound material's node: how much of the wound a pixel shows
-
-
-def _emission_material(name: str, kind: str, value: int, look=None):
+def _emission_material(name: str, kind: str, value: int, wound_material=None):
     """A flat emission: ``labels`` emits (value where the interpolated ``INSIDE_ATTR`` is at
     least 0.5, else 0; cut depth mm; view depth), ``normals`` the shading normal in Cycles'
     camera space (x right, y up, z forward).
 
-    ``look``: a wound material to label by instead (``labels`` only): the pass's material is
-    a copy of it whose output is that emission, with the value where its own ``COVER_NODE``
-    is at least 0.5, the same per-pixel outline its colour is mixed over the skin by."""
-    if look is not None:
-        m = look.copy()
+    ``wound_material``: one to label by instead (``labels`` only): the pass's material is a
+    copy of it whose output is that emission, with the value where its own
+    ``material.COVER_NODE`` is at least 0.5, the same per-pixel outline its colour is mixed
+    over the skin by."""
+    if wound_material is not None:
+        m = wound_material.copy()
         m.name = name
         nodes, links = m.node_tree.nodes, m.node_tree.links
         for node in [n for n in nodes if n.type == "OUTPUT_MATERIAL"]:
             nodes.remove(node)
-        cover = nodes[COVER_NODE].outputs[0]
+        cover = nodes[material.COVER_NODE].outputs[0]
     else:
         m = bpy.data.materials.new(name)
         if m.node_tree is None:
@@ -82,7 +80,7 @@ def _emission_material(name: str, kind: str, value: int, look=None):
     emit.inputs["Strength"].default_value = 1.0
     if kind == "labels":
         xyz = nodes.new("ShaderNodeCombineXYZ")
-        if look is None:
+        if wound_material is None:
             inside = nodes.new("ShaderNodeAttribute")
             inside.attribute_type = "GEOMETRY"
             inside.attribute_name = INSIDE_ATTR
@@ -117,13 +115,11 @@ def _emission_material(name: str, kind: str, value: int, look=None):
     return m
 
 
-def has_cover(material) -> bool:
-    """Whether ``material`` is a wound material the label pass can label by (it has the
-    ``COVER_NODE``)."""
+def has_cover(mat) -> bool:
+    """Whether ``mat`` is a wound material the label pass can label by (it has the
+    ``material.COVER_NODE``)."""
     return (
-        material is not None
-        and material.node_tree is not None
-        and COVER_NODE in material.node_tree.nodes
+        mat is not None and mat.node_tree is not None and material.COVER_NODE in mat.node_tree.nodes
     )
 
 
