@@ -245,16 +245,28 @@ fn unfold_uv(
     // relaxation is the best there is.
     let relaxed: Vec<DVec2> = uv.to_vec();
     uv.copy_from_slice(&original);
-    let mapped = mean_value_embedding(faces, positions, boundary, edges, &original);
     // Mean-value weights from faces in space can crowd a large region's interior into a
     // corner of the squircle (sigma1/sigma2 24.8 on one 65k-face region of the hard head,
     // where the uniform map on the circle gives 2.65): a distorted one is compared with the
-    // circle's, and the better kept.
-    let distortion = mapped.as_ref().map(|m| conformal_distortion(faces, positions, m));
-    if distortion.is_none_or(|d| d > GLOBAL_GOOD)
-        && tutte_on_circle(faces, positions, &neighbours, boundary, edges, uv)
-        && distortion.is_none_or(|d| conformal_distortion(faces, positions, uv) < d)
-    {
+    // circle's, and the better kept. The two solves are independent, so the circle's is made
+    // beside the mean-value one (on another core) rather than after it: it is needed for
+    // most regions that get this far, and waiting for both costs the slower of the two.
+    let (mapped, circle) = rayon::join(
+        || {
+            let mapped = mean_value_embedding(faces, positions, boundary, edges, &original);
+            let distortion = mapped.as_ref().map(|m| conformal_distortion(faces, positions, m));
+            (mapped, distortion)
+        },
+        || {
+            let mut circle = original.clone();
+            tutte_on_circle(faces, positions, &neighbours, boundary, edges, &mut circle).then_some(circle)
+        },
+    );
+    let (mapped, distortion) = mapped;
+    if let Some(circle) = circle.filter(|circle| {
+        distortion.is_none_or(|d| d > GLOBAL_GOOD && conformal_distortion(faces, positions, circle) < d)
+    }) {
+        uv.copy_from_slice(&circle);
         report.global = true;
         report.circle = true;
         report.moved = n as u32;
