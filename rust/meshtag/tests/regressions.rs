@@ -86,7 +86,9 @@ fn several_components_level_one_is_ordered() {
 /// rim (the fourth) or on a zero-area rim face (the fifth) had the whole region re-embedded.
 /// The repair now holds the rim first; its rim rule keeps a rim corner similar to the one in
 /// space; what it leaves folded is re-embedded patch by patch; the mean-value re-embedding
-/// gives an edge of coincident vertices a weight instead of a NaN.
+/// gives an edge of coincident vertices a weight instead of a NaN. The last (sigma1 / sigma2
+/// 3.99): a large region's rim folds, mended a few faces per round, outlasted the relaxation's
+/// six rounds, and the region was re-embedded whole; the relaxation now goes on while it gains.
 #[test]
 fn repaired_wound_uvs_stay_near_conformal_on_hard_scans() {
     use meshtag::synth::{HardScanKind, HardScanOptions, hard_scan};
@@ -96,6 +98,7 @@ fn repaired_wound_uvs_stay_near_conformal_on_hard_scans() {
         (HardScanKind::Face, 3, 8752, 12),
         (HardScanKind::Head, 1, 1667, 9),
         (HardScanKind::Head, 4, 25_031, 4),
+        (HardScanKind::Face, 2, 10_002, 16),
     ] {
         let s = hard_scan(&HardScanOptions { seed, kind, target_faces: 30_000, ..Default::default() });
         let topo = meshtag::Topology::new(s.positions, s.offsets, s.corners).expect("valid scan");
