@@ -81,6 +81,23 @@ def test_lighting_is_reproducible_from_the_seed(drawn, tmp_path):
         meta["lighting"]["lights"])  # fmt: skip
 
 
+def test_a_total_holds_the_suns_summed_energy_and_energy_their_shares(drawn, addon, tmp_path):
+    _, meta = drawn
+    spec = {**LIGHTS, "total": [3, 4]}
+    proc = lit(tmp_path, "--lights", json.dumps(spec), "--world", json.dumps(WORLD))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    suns = json.loads((tmp_path / "m.json").read_text())["lighting"]["lights"]
+    unscaled = meta["lighting"]["lights"]  # the same seed without a total
+    assert len(suns) == len(unscaled) >= 2
+    assert 3 <= sum(s["energy"] for s in suns) <= 4
+    scale = suns[0]["energy"] / unscaled[0]["energy"]
+    for sun, before in zip(suns, unscaled, strict=True):
+        assert sun["energy"] == pytest.approx(before["energy"] * scale, rel=1e-4)
+        assert {k: v for k, v in sun.items() if k != "energy"} == (
+            {k: v for k, v in before.items() if k != "energy"})  # fmt: skip
+    assert scale < 1, "LIGHTS' suns sum to more than 4 W/m^2 unscaled at this seed"
+
+
 def test_a_chained_file_gets_a_new_camera_and_sun_not_the_old_ones(addon, tmp_path):
     first = lit(tmp_path / "a")
     assert first.returncode == 0, first.stdout + first.stderr
@@ -123,6 +140,9 @@ def test_an_hdri_world_is_used_and_recorded(addon, tmp_path):
         ("--lights", {"count": 0}, "count"),
         ("--lights", {"energy": [5, 1]}, "energy"),
         ("--lights", {"colour": 1}, "unknown key 'colour'"),
+        ("--lights", {"total": [6, 2]}, "total"),
+        ("--lights", {"total": -1}, "total"),
+        ("--lights", {"energy": 0, "total": 3}, "energy above 0"),
         ("--world", {"color": [1, 2]}, "color"),
         ("--world", {"color": [0, 0, 0], "hdri": "x.exr"}, "color or hdri"),
         ("--world", "sky", "expected an object"),

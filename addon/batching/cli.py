@@ -440,6 +440,7 @@ LIGHT_RANGES = {  # name -> (default, low, high)
     "azimuth": ((-70.0, 70.0), -180.0, 180.0),
     "elevation": ((0.0, 60.0), -89.0, 89.0),
 }
+TOTAL_ENERGY = (0.0, 800.0)  # lights.total's bounds: LIGHT_RANGES' count x energy
 WORLD_KEYS = frozenset(("color", "strength", "hdri", "rotation"))
 
 
@@ -453,6 +454,7 @@ class LightsSpec:
     angle: Choice
     azimuth: Choice
     elevation: Choice
+    total: Choice | None = None  # the suns' summed energy; ``energy`` then sets their shares
 
 
 @dataclass(frozen=True)
@@ -480,16 +482,21 @@ def _range(raw: dict, key: str, default, low, high, what: str, integer: bool = F
 
 def parse_lights(raw, what: str = "lights") -> LightsSpec:
     """A ``lights`` object: ranges for count, energy (W/m^2), temperature (K), angle,
-    azimuth and elevation (degrees, relative to the camera); each has a default."""
+    azimuth and elevation (degrees, relative to the camera); each has a default. ``total``
+    (W/m^2, no default) bounds the suns' summed energy: with it, ``energy`` draws their
+    shares and the sum is drawn from ``total`` (an exposure that holds however many suns)."""
     if not isinstance(raw, dict):
         raise SpecTypeError(f'{what}: expected an object like {{"count": [1, 3]}}')
-    _unknown_keys(raw, LIGHT_RANGES, f"{what}: ")
-    return LightsSpec(
-        **{
-            key: _range(raw, key, d, lo, hi, what, integer=key == "count")
-            for key, (d, lo, hi) in LIGHT_RANGES.items()
-        }
-    )
+    _unknown_keys(raw, {*LIGHT_RANGES, "total"}, f"{what}: ")
+    ranges = {
+        key: _range(raw, key, d, lo, hi, what, integer=key == "count")
+        for key, (d, lo, hi) in LIGHT_RANGES.items()
+    }
+    if "total" in raw:
+        ranges["total"] = _range(raw, "total", None, *TOTAL_ENERGY, what)
+    if ranges["energy"].low is None and ranges["energy"].values == (0.0,) and "total" in ranges:
+        raise UsageError(f"{what}: total needs an energy above 0 to share out")
+    return LightsSpec(**ranges)
 
 
 def parse_world(raw, what: str = "world", base: Path | None = None) -> WorldSpec:

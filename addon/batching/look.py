@@ -4,8 +4,10 @@
 blackbody light colour), ``angle`` (degrees of the sun's disc) and a direction given as
 ``azimuth`` / ``elevation`` in degrees *relative to the camera* (azimuth 0 is from the
 camera, positive to its right; elevation above the camera's horizon), so the default ranges
-never light the wounds from behind. ``world``: a ``color`` (``[[r, g, b], [r, g, b]]``, low
-and high, drawn per channel) and ``strength``, or an ``hdri`` file with a ``rotation`` range.
+never light the wounds from behind; with ``total`` the suns' energies are scaled to sum to a
+value drawn from it (``energy`` then draws their shares). ``world``: a ``color``
+(``[[r, g, b], [r, g, b]]``, low and high, drawn per channel) and ``strength``, or an ``hdri``
+file with a ``rotation`` range.
 
 The file's own lights: with ``lights`` given they are hidden from the render (and stay so in
 the saved ``--output``); without, they are kept and a default sun is added only when there
@@ -51,15 +53,24 @@ def add_lights(spec: LightsSpec, rng: random.Random, cam) -> list[dict]:
             o.hide_render = True
     rot = cam.matrix_world.to_3x3()
     back, up, right = rot @ Vector((0, 0, 1)), rot @ Vector((0, 1, 0)), rot @ Vector((1, 0, 0))
-    out = []
-    for i in range(spec.count.draw(rng)):
-        drawn = {
+    suns = [
+        {
             "energy": spec.energy.draw(rng),
             "temperature_k": spec.temperature.draw(rng),
             "angle_deg": spec.angle.draw(rng),
             "azimuth_deg": spec.azimuth.draw(rng),
             "elevation_deg": spec.elevation.draw(rng),
         }
+        for _ in range(spec.count.draw(rng))
+    ]
+    if spec.total is not None:
+        # ``energy`` drew the shares; the sum is ``total``'s (drawn after the suns, so a spec
+        # without it draws exactly what it did before ``total`` existed)
+        total, summed = spec.total.draw(rng), sum(d["energy"] for d in suns)
+        for d in suns:
+            d["energy"] = total * d["energy"] / summed if summed > 0 else total / len(suns)
+    out = []
+    for i, drawn in enumerate(suns):
         a, e = math.radians(drawn["azimuth_deg"]), math.radians(drawn["elevation_deg"])
         towards_light = (back * math.cos(a) + right * math.sin(a)) * math.cos(e) + up * math.sin(e)
         data = bpy.data.lights.new(f"WoundLight{i + 1}", "SUN")
