@@ -71,9 +71,10 @@ def spec(out: Path, images: int, size: int) -> Path:
                    "min_visible": 0.5, "min_fraction": MIN_FRACTION, "attempts": 30,
                    "not_visible": "drop"},
         # key lights in front, within 40 degrees of the camera and above it, two or three,
-        # and a brighter world to fill: no face half in shadow
-        "lights": {"count": [2, 3], "energy": [2, 5], "temperature": [3500, 7000],
-                   "azimuth": [-40, 40], "elevation": [10, 45]},
+        # and a brighter world to fill: no face half in shadow; their summed energy held to
+        # 5-9 W/m^2 (three suns of up to 5 each washed a face out)
+        "lights": {"count": [2, 3], "energy": [2, 5], "total": [5, 9],
+                   "temperature": [3500, 7000], "azimuth": [-40, 40], "elevation": [10, 45]},
         "world": {"color": [[0.05, 0.05, 0.05], [0.35, 0.35, 0.35]], "strength": [0.8, 1.5]},
     }  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
