@@ -294,11 +294,12 @@ fn unfold_uv(
 }
 
 /// Local repair rounds (each widens the free set by one ring) and Gauss-Seidel sweeps per round:
-/// `LOCAL_ROUNDS` always, up to `LOCAL_ROUNDS_MAX` while the fewest folded faces so far fell in
-/// the last `LOCAL_STALL` and the free set is at most a `1 / PATCH_SHARE` of the region. On the 124k-face hard head (`examples/bigregions 64 8`), four of the
-/// five level-64 regions (65k-108k faces) that were re-embedded whole after 6 rounds are mended
-/// locally in 7-23: their UV stays the conformal map's (sigma1/sigma2 1.35-1.52 against
-/// 1.96-5.94 on the circle), in 0.36-0.74 s instead of 0.86-1.59 s.
+/// `LOCAL_ROUNDS` always, then up to `LOCAL_ROUNDS_MAX` while they gain (the stop rule, with
+/// `LOCAL_STALL`, is at the loop in [`unfold_uv`]). On the 124k-face hard head
+/// (`examples/bigregions 64 8`), four of the five level-64 regions (65k-108k faces) that were
+/// re-embedded whole after 6 rounds are mended locally in 7-23: their UV stays the conformal
+/// map's (sigma1/sigma2 1.35-1.52 against 1.96-5.94 on the circle), in 0.36-0.74 s instead of
+/// 0.86-1.59 s.
 const LOCAL_ROUNDS: usize = 6;
 const LOCAL_ROUNDS_MAX: usize = 32;
 const LOCAL_STALL: usize = 5;
