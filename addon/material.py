@@ -2,21 +2,25 @@
 
 One material ``W`` per wound, on the faces it covers. Its tree has three parts:
 
-1. **The originals.** Each material the covered faces showed before the wound (their slot in
-   ``W_saved_material``) is copied into a node group ``.W skin <material>`` with two outputs:
-   its surface shader, and the colour feeding its first Principled / Diffuse BSDF (the skin's
-   colour, textured or not). The groups are picked per face by ``W_saved_material`` (a face
-   attribute the Attribute node reads): several originals in one material. A slot with no
-   material (and a mesh without materials) is Blender's default surface, a grey diffuse.
-2. **The wound.** One Principled BSDF whose colour, roughness, coat, subsurface and bump are
+1. **The originals.** Each material of the mesh's own the covered faces showed before the
+   wound (their slot in ``W_saved_material``) is copied into a node group ``.W skin
+   <material>`` with two outputs: its surface shader, and the colour feeding its first
+   Principled / Diffuse BSDF (the skin's colour, textured or not). The groups are picked per
+   face by ``W_saved_material`` (a face attribute the Attribute node reads): several originals
+   in one material. A slot with no material (and a mesh without materials) is Blender's
+   default surface, a grey diffuse. Where a face showed another wound's material, that wound
+   is drawn over its originals by its own live layer group (below), and the face is followed
+   down through that wound's ``W_saved_material``: a stack of wounds costs one layer each.
+2. **The wound**, in the node group ``.W layer W`` (``LAYER``), over the shader and colour
+   beneath. One Principled BSDF whose colour, roughness, coat, subsurface and bump are
    built from the wound's vertex groups (``W_mask``: inside the outline; ``W_depth``: how
    deep the bed is cut, which sets the exposed layer; ``W_halo``: the erythema / bruise round
    it) and from procedural textures on ``W_UV``: scratches and pinpoint bleeding (abrasion),
    fat lobules (where the cut reaches the subcutis), blood pools and dried crust, blisters and
    peeling epidermis (partial burn), eschar and char (full burn), granulation and scar (age).
-3. **The blend.** A Mix Shader puts the wound over the original by the wound's cover (mask,
-   or halo times its strength): where both are 0 (the footprint's rim) the face renders
-   exactly as its original material.
+3. **The blend.** A Mix Shader puts the wound over the shader beneath by the wound's cover
+   (mask, or halo times its strength): where both are 0 (the footprint's rim) the face renders
+   exactly as what it showed before.
 
 Everything that depends on a setting (type, age, skin tone, region) is a value of a named node
 (``p_*``), set by ``update``; a change of setting retunes values and rebuilds nothing.
@@ -552,19 +556,57 @@ def original_group(mat) -> bpy.types.ShaderNodeTree:
     return g
 
 
-ORIGINALS = "wound_originals"  # the material's custom property: slot -> original's name
+ORIGINALS = "wound_originals"  # the material's custom property: what it wraps (``originals_key``)
+LAYER = "wound"  # the material's group node holding its wound's layer (``layer``)
+LAYER_PREFIX = ".W layer "  # the layer group's name: LAYER_PREFIX + the wound's name
 
 
-def originals_key(originals: dict) -> str:
-    """How a wound material records the originals it wraps (``ORIGINALS``): slot index ->
-    material name, ``None`` an empty slot."""
-    return ";".join(f"{i}={m.name if m else ''}" for i, m in sorted(originals.items()))
+def layer(mat):
+    """The node tree holding wound material ``mat``'s own layer: its ``LAYER`` group's (None
+    if it has none: not a wound material, or one made before the layers were groups, whose
+    whole tree is the layer)."""
+    tree = mat.node_tree if mat is not None else None
+    node = tree.nodes.get(LAYER) if tree is not None else None
+    return node.node_tree if node is not None and node.bl_idname == "ShaderNodeGroup" else None
 
 
-def set_originals(mat, saved_attr: str, originals: dict) -> None:
-    """Make ``mat`` wrap ``originals`` (slot index -> material or None), picked per face by the
-    INT face attribute ``saved_attr``. Nothing is rebuilt when they are what it wraps."""
-    key = originals_key(originals)
+def nodes_of(mat):
+    """The nodes ``update`` retunes: the layer group's, or an older material's own."""
+    tree = layer(mat)
+    return (tree if tree is not None else mat.node_tree).nodes
+
+
+def cover(mat):
+    """The socket in ``mat``'s tree giving its wound's cover (0..1, ``COVER_NODE``), or None
+    if ``mat`` is no wound material."""
+    tree = mat.node_tree if mat is not None else None
+    if tree is None:
+        return None
+    node = tree.nodes.get(LAYER)
+    if node is not None and node.bl_idname == "ShaderNodeGroup" and "Cover" in node.outputs:
+        return node.outputs["Cover"]
+    node = tree.nodes.get(COVER_NODE)
+    return node.outputs[0] if node is not None else None
+
+
+def originals_key(originals: dict, layers=()) -> str:
+    """How a wound material records what it wraps (``ORIGINALS``): slot index -> material
+    name (empty: an empty slot), then the wound layers under it, bottom first."""
+    key = ";".join(f"{i}={m.name if m else ''}" for i, m in sorted(originals.items()))
+    if layers:
+        key += "|" + ";".join(f"{slot}={m.name}@{attr}" for m, slot, attr in layers)
+    return key
+
+
+def set_originals(mat, saved_attr: str, originals: dict, layers=()) -> None:
+    """Make ``mat`` wrap ``originals`` (slot index -> material or None, never a wound material
+    with a ``layer``), picked per face by the INT face attribute ``saved_attr``, under
+    ``layers``: the other wounds its faces show beneath it, ``(material, slot, saved_attr)``
+    bottom first. Each of those is drawn by its own live layer group (no copy), so a stack of
+    n wounds costs n layers, not 2**n copies, and follows their settings; a face showing one
+    of them finds its original through that wound's ``saved_attr`` (top first). Nothing is
+    rebuilt when they are what it wraps."""
+    key = originals_key(originals, layers)
     if mat.get(ORIGINALS) == key:
         return
     nt = mat.node_tree
@@ -575,21 +617,29 @@ def set_originals(mat, saved_attr: str, originals: dict) -> None:
             bpy.data.node_groups.remove(tree)
     b = _B(nt)
     b.x = 100
-    shader_in = nt.nodes["blend"].inputs[1]
-    colour_in = nt.nodes["skin"].inputs[0]
+    own = nt.nodes.get(LAYER)
+    if own is not None and own.bl_idname == "ShaderNodeGroup":
+        shader_in, colour_in = own.inputs["Shader"], own.inputs["Color"]
+    else:  # an older material: the layer is the tree itself
+        shader_in, colour_in = nt.nodes["blend"].inputs[1], nt.nodes["skin"].inputs[0]
     if not originals:
         originals = {0: None}
     items = sorted(originals.items())
-    shader = colour = None
     saved = None
+    if len(items) > 1:
+        saved = b.attr("orig saved", saved_attr)
+        for i, (_m, slot, attr) in enumerate(reversed(layers)):  # through the wounds beneath
+            beneath = b.attr(f"orig saved {i}", attr)
+            at = b.math("COMPARE", saved, float(slot))
+            at.node.inputs[2].default_value = 0.5
+            saved = b.fmix(at, saved, beneath)
+    shader = colour = None
     for slot, m in items:
         gn = b.node("ShaderNodeGroup", f"orig {slot}")
         gn.node_tree = original_group(m)
         if shader is None:
             shader, colour = gn.outputs["Shader"], gn.outputs["Color"]
             continue
-        if saved is None:
-            saved = b.attr("orig saved", saved_attr)
         pick = b.node("ShaderNodeMath", "orig pick", operation="COMPARE")
         b.link(saved, pick.inputs[0])
         pick.inputs[1].default_value = float(slot)
@@ -600,6 +650,12 @@ def set_originals(mat, saved_attr: str, originals: dict) -> None:
         b.link(gn.outputs["Shader"], ms.inputs[2])
         shader = ms.outputs[0]
         colour = b.mix(pick.outputs[0], colour, gn.outputs["Color"], name="orig mixc")
+    for i, (m, _slot, _attr) in enumerate(layers):
+        gn = b.node("ShaderNodeGroup", f"orig layer {i}")
+        gn.node_tree = layer(m)
+        b.link(shader, gn.inputs["Shader"])
+        b.link(colour, gn.inputs["Color"])
+        shader, colour = gn.outputs["Shader"], gn.outputs["Color"]
     nt.links.new(shader, shader_in)
     nt.links.new(colour, colour_in)
     mat[ORIGINALS] = key
@@ -621,51 +677,72 @@ def build(
     halo_group: str | None = None,
     saved_attr: str | None = None,
     originals: dict | None = None,
+    layers=(),
     age: str = "fresh",
     skin_tone: str = "material",
     bed: str | None = None,
     seed: int = 0,
 ):
-    """A new material ``name`` (no existing one is reused). O(1) in the mesh size: a copy of
-    a template material built once per file (building ~200 nodes through bpy takes ~0.5 s)."""
+    """A new material ``name`` (no existing one is reused): a group node ``LAYER`` holding
+    the wound's layer, a copy ``LAYER_PREFIX + name`` of a template group built once per file
+    (building ~200 nodes through bpy takes ~0.5 s), over what it wraps (``set_originals``).
+    O(1) in the mesh size."""
     w = name
-    tpl = bpy.data.materials.get(TEMPLATE)
+    tpl = bpy.data.node_groups.get(TEMPLATE)
     if tpl is None or tpl.get("wound_look_version") != VERSION:
         tpl = _template()
-    mat = tpl.copy()
-    mat.name = name
-    mat.use_fake_user = False
-    nodes = mat.node_tree.nodes
+    group = tpl.copy()
+    group.name = LAYER_PREFIX + name
+    group.use_fake_user = False
+    nodes = group.nodes
     nodes["uv"].uv_map = uv_map
     nodes["depth"].attribute_name = bed or f"{w}_bed"
     nodes["mask"].attribute_name = mask_group or f"{w}_mask"
     nodes["halo"].attribute_name = halo_group or f"{w}_halo"
-    set_originals(mat, saved_attr or f"{w}_saved_material", originals or {})
+    mat = bpy.data.materials.new(name)
+    mat["wound_look_version"] = VERSION
+    if mat.node_tree is None:  # Blender < 5 makes materials without a node tree
+        mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    own = nt.nodes.new("ShaderNodeGroup")
+    own.name = own.label = LAYER
+    own.node_tree = group
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    out.name = "output"
+    out.location = (300, 0)
+    nt.links.new(own.outputs["Shader"], out.inputs["Surface"])
+    set_originals(mat, saved_attr or f"{w}_saved_material", originals or {}, layers)
     mat.diffuse_color = SKIN  # solid-mode viewport colour
     update(mat, region, wound_type, image, age=age, skin_tone=skin_tone, seed=seed)
     return mat
 
 
-TEMPLATE = ".W look template"
+TEMPLATE = ".W layer template"  # a node group
 # the node whose value mixes the wound over the skin (0..1): the batch labels a pixel by it
 COVER_NODE = "wound cover"
-VERSION = 25
+VERSION = 26
 
 
 def _template():
-    """The wound material's node tree, without originals (``build`` copies it)."""
-    old = bpy.data.materials.get(TEMPLATE)
+    """The wound's layer as a node group, without attribute names (``build`` copies it)."""
+    old = bpy.data.node_groups.get(TEMPLATE)
     if old is not None:
-        bpy.data.materials.remove(old)
-    mat = bpy.data.materials.new(TEMPLATE)
-    mat["wound_look_version"] = VERSION
+        bpy.data.node_groups.remove(old)
+    legacy = bpy.data.materials.get(".W look template")  # the whole-material template of old
+    if legacy is not None and legacy.users == 0:
+        bpy.data.materials.remove(legacy)
+    nt = bpy.data.node_groups.new(TEMPLATE, "ShaderNodeTree")
+    nt["wound_look_version"] = VERSION
+    for name, kind in (("Shader", "NodeSocketShader"), ("Color", "NodeSocketColor")):
+        nt.interface.new_socket(name, in_out="INPUT", socket_type=kind)
+    for name, kind in (("Shader", "NodeSocketShader"), ("Color", "NodeSocketColor"),
+                       ("Cover", "NodeSocketFloat")):  # fmt: skip
+        nt.interface.new_socket(name, in_out="OUTPUT", socket_type=kind)
     uv_map = depth_group = mask_group = halo_group = ""
     region, wound_type, age, skin_tone = "cheek", "laceration", "fresh", "material"
-    if mat.node_tree is None:  # Blender < 5 makes materials without a node tree
-        mat.use_nodes = True
-    nt = mat.node_tree
-    nt.nodes.clear()
     b = _B(nt)
+    under = b.node("NodeGroupInput", "under")
     P = {k: b.rgb(k) for k, v in look(region, wound_type, age, skin_tone).items()
          if isinstance(v, tuple) and k not in TABLE_COLOURS}  # fmt: skip
     # ``p_pack0``: the (type, age) combination's index, the skin tone's switch and the seed's
@@ -718,6 +795,7 @@ def _template():
 
     # the skin colour: the original's, or the skin-tone preset
     skin_node = b.node("NodeReroute", "skin")
+    b.link(under.outputs["Color"], skin_node.inputs[0])
     skin_col = b.mix(P["p_tone_on"], skin_node.outputs[0], P["p_tone"])
 
     # the outline, drawn per pixel from W_UV with the same shape as ``shape.outline_distance``
@@ -1123,9 +1201,11 @@ def _template():
     cover = b.math("MAXIMUM", m_open, halo)
     blend = b.node("ShaderNodeMixShader", "blend")
     b.link(cover, blend.inputs[0])
+    b.link(under.outputs["Shader"], blend.inputs[1])
     b.link(bsdf.outputs["BSDF"], blend.inputs[2])
-    out = b.node("ShaderNodeOutputMaterial", "output")
-    b.link(blend.outputs[0], out.inputs["Surface"])
+    out = b.node("NodeGroupOutput", "output")
+    b.link(blend.outputs[0], out.inputs["Shader"])
+    b.link(nt.nodes[COVER_NODE].outputs[0], out.inputs["Cover"])
 
     # an optional albedo image on the bed, through the wound's UV map
     albedo = b.node("ShaderNodeTexImage", "albedo")
@@ -1134,8 +1214,10 @@ def _template():
     f_alb = b.math("MULTIPLY", b.math("MULTIPLY", f_derm, m_open), strength)
     final = b.mix(f_alb, colour, albedo.outputs["Color"])
     b.link(final, bsdf.inputs["Base Color"])
-    # the originals' place: ``set_originals`` links them here
-    return mat
+    # the colour it shows, over the one beneath by its cover: a wound layered above this one
+    # takes it for its skin's (its halo reddens what it covers, not the skin under both)
+    b.link(b.mix(cover, under.outputs["Color"], final), out.inputs["Color"])
+    return nt
 
 
 def update(
@@ -1149,7 +1231,7 @@ def update(
     seed=0,
 ):
     """Retune an existing wound material for new settings: sets node values, builds nothing."""
-    nodes = mat.node_tree.nodes
+    nodes = nodes_of(mat)
     th = thresholds(region, wound_type)
     th["deeper"] = (th["dermis"][1], max(1.0, th["dermis"][1] + 0.1))
     for key, (lo, hi) in th.items():
@@ -1199,7 +1281,7 @@ if len(COMBOS) > 32:  # a colour ramp holds at most 32 elements
 
 def value(mat, key: str):
     """The value ``p_*`` material ``mat`` holds now (a float, or an RGBA tuple)."""
-    nodes = mat.node_tree.nodes
+    nodes = nodes_of(mat)
     pack = nodes["p_pack0"].outputs[0].default_value
     if key in ("p_tone_on", "p_seed"):
         return pack[1 if key == "p_tone_on" else 2]
@@ -1225,16 +1307,18 @@ def _set(socket, value) -> None:
 
 def set_unit(mat, mm: float) -> None:
     """Subsurface scale: 1 mm of skin in scene units."""
-    bsdf = mat.node_tree.nodes.get("bsdf")
+    nodes = nodes_of(mat)
+    bsdf = nodes.get("bsdf")
     if bsdf is not None:
         _set(bsdf.inputs["Subsurface Scale"], mm)
-    domes = mat.node_tree.nodes.get("blister domes")
+    domes = nodes.get("blister domes")
     if domes is not None:
         _set(domes.inputs["Distance"], BLISTER_MM * mm)
 
 
 def remove(mat) -> None:
-    """Remove material ``mat`` (no users left) and the original groups only it used."""
+    """Remove material ``mat`` (no users left), its layer group and the original groups, once
+    nothing else uses them (another wound's material may draw this one's layer beneath it)."""
     groups = [n.node_tree for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeGroup"]
     bpy.data.materials.remove(mat)
     for g in groups:

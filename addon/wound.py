@@ -679,45 +679,77 @@ def _release(obj, writer, entry, slot: int, leaving, cur, saved) -> np.ndarray:
 EMPTY_SLOT = "WS_empty_slot"  # (no package name in the sources: test_addon_packaging)
 
 
-def _originals(me, saved) -> dict | None:
-    """Slot index -> material (None: an empty slot or none yet) of the slots ``saved`` names
-    (-1: slot 0); what ``_set_originals`` makes a wound material wrap."""
+def _stack(obj, mat, faces, saved, read) -> tuple[dict, list] | None:
+    """What wound material ``mat`` wraps on ``faces``, which showed the slots ``saved`` before
+    it (-1: slot 0): ``(originals, layers)`` for ``material.set_originals``. A face showing
+    another wound's material is followed down through that wound's ``W_saved_material``
+    (``read(name, faces)``: its values there, None if it has none) to the material beneath,
+    and that wound becomes a layer, the deepest first; the originals are the materials at the
+    bottom, slot index -> material (None: an empty slot or none yet). None: ``saved`` None."""
     if saved is None:
         return None
-    slots = np.unique(np.where(np.asarray(saved) < 0, 0, saved)).tolist()
-    return {int(i): (me.materials[i] if 0 <= i < len(me.materials) else None) for i in slots}
+    me = obj.data
+    saved_of = {}
+    for other in obj.wounds:
+        m = other.material
+        if m is not None and m != mat and material.layer(m) is not None:
+            saved_of[m.name] = names(other.name, 0)["saved"]
+    originals, layers, placed = {}, [], set()
+
+    def visit(faces, saved, path):
+        slots = np.where(np.asarray(saved) < 0, 0, saved)
+        for slot in np.unique(slots).tolist():
+            m = me.materials[slot] if 0 <= slot < len(me.materials) else None
+            attr = saved_of.get(m.name) if m is not None else None
+            if attr is None or m.name in path:  # a material of the mesh's own (or a cycle)
+                if m != mat:
+                    originals[int(slot)] = m
+                continue
+            at = faces[slots == slot]
+            beneath = read(attr, at)
+            visit(at, beneath if beneath is not None else np.full(len(at), -1), path | {m.name})
+            if m.name not in placed:
+                placed.add(m.name)
+                layers.append((m, int(slot), attr))
+
+    visit(np.asarray(faces), saved, frozenset())
+    if not originals:
+        originals[0] = me.materials[0] if len(me.materials) else None
+    return originals, layers
 
 
-def _set_originals(me, mat, saved_attr: str, saved) -> None:
-    """Make wound material ``mat`` wrap the materials in the slots ``saved`` names."""
-    originals = _originals(me, saved)
-    if originals is not None:
-        material.set_originals(mat, saved_attr, originals)
+def _set_originals(obj, mat, saved_attr: str, faces, saved, read) -> None:
+    """Make wound material ``mat`` wrap what ``faces`` showed before it (``_stack``)."""
+    stack = _stack(obj, mat, faces, saved, read)
+    if stack is not None:
+        material.set_originals(mat, saved_attr, *stack)
 
 
 # The wound materials made since the file was loaded: material name -> (its wound's name,
-# the material's ``session_uid``, its node and link counts as the add-on left them). A new
-# wound's material is a copy of one of them that still has those nodes and links, wrapping
-# the same originals if one does (``Material.copy`` copies the node tree; the original
-# groups are shared, and ``material.remove`` drops a group with its last user), retuned with
+# the material's ``session_uid``, its layer group's node and link counts as the add-on left
+# them). A new wound's material is a copy of one of them whose layer still has those nodes
+# and links, wrapping the same originals if one does (``Material.copy`` copies the material's
+# own tree; the layer group is copied too, the original groups and the layers beneath are
+# shared, and ``material.remove`` drops a group with its last user), retuned with
 # ``material.update``: 11 ms on the hard head (load 4-5) against 30-35 for a copy of the
 # template, its originals built and every value set.
 _MADE: dict[str, tuple[str, int, int, int]] = {}
 MADE_MAX = 16
 
 
-def _material_source(originals: dict | None):
+def _material_source(stack: tuple[dict, list] | None):
     """``(material, wound name)``: a wound material made in this session, as it was made
-    (its node and link counts), to copy; one wrapping ``originals`` if there is one."""
-    key = material.originals_key(originals) if originals is not None else None
+    (its layer's node and link counts), to copy; one wrapping ``stack`` (``_stack``) if there
+    is one."""
+    key = material.originals_key(*stack) if stack is not None else None
     found = None
     for name, (w, uid, nodes, links) in reversed(list(_MADE.items())):
         mat = bpy.data.materials.get(name)
         if mat is None or mat.session_uid != uid or mat.library is not None:
             continue
-        if mat.node_tree is None:
+        tree = material.layer(mat)
+        if tree is None:
             continue
-        tree = mat.node_tree
         if len(tree.nodes) != nodes or len(tree.links) != links:
             continue  # edited since: its tree is not the add-on's
         if mat.get("wound_look_version") != material.VERSION:
@@ -729,30 +761,35 @@ def _material_source(originals: dict | None):
 
 
 def _made(w: str, mat) -> None:
-    tree = mat.node_tree
+    tree = material.layer(mat)
     _MADE[mat.name] = (w, mat.session_uid, len(tree.nodes), len(tree.links))
 
 
-def _new_material(w: str, n: dict, s: Settings, image, originals: dict | None):
+def _new_material(w: str, n: dict, s: Settings, image, stack: tuple[dict, list] | None):
     """Wound ``w``'s new material ``w`` for settings ``s``: a copy of a material made before
-    (``_MADE``), one wrapping ``originals`` if there is one, with its attribute and UV map
-    names turned into ``w``'s, else ``material.build`` wrapping ``originals`` (None: none yet);
-    ``_write`` then makes it wrap what its faces showed (``_set_originals``)."""
-    found = _material_source(originals)
+    (``_MADE``), one wrapping ``stack`` (``_stack``) if there is one, with its attribute and
+    UV map names turned into ``w``'s, else ``material.build`` wrapping ``stack`` (None: none
+    yet); ``_write`` then makes it wrap what its faces showed (``_set_originals``)."""
+    found = _material_source(stack)
+    originals, layers = stack if stack is not None else (None, ())
     if found is None:
         mat = material.build(
             w, n["depth"], n["uv"], s.region, s.wound_type, image,
             mask_group=n["mask"], halo_group=n["halo"], saved_attr=n["saved"], bed=n["bed"],
             age=s.age, skin_tone=s.skin_tone, seed=int(s.face), originals=originals,
+            layers=layers,
         )  # fmt: skip
     else:
         src, src_w = found
         mat = src.copy()
         mat.name = w
         mat.use_fake_user = False
+        group = material.layer(src).copy()
+        group.name = material.LAYER_PREFIX + w
+        mat.node_tree.nodes[material.LAYER].node_tree = group
         theirs, mine = names(src_w, 0), names(w, 0)
         rename = {theirs[k]: mine[k] for k in mine if isinstance(mine[k], str)}
-        for node in mat.node_tree.nodes:
+        for node in (*mat.node_tree.nodes, *group.nodes):
             for prop in ("attribute_name", "uv_map"):
                 value = getattr(node, prop, None)
                 if value in rename:
@@ -981,8 +1018,10 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     if mat is None:
         # what it will wrap: for a new wound the materials its faces show now (a wound
         # rebuilt without its material learns them from ``W_saved_material`` below)
-        originals = None if len(prev_faces) else _originals(me, writer.get_material(p.faces))
-        mat = _new_material(w, n, s, image, originals)
+        stack = None
+        if not len(prev_faces):
+            stack = _stack(obj, None, p.faces, writer.get_material(p.faces), writer.face_ints)
+        mat = _new_material(w, n, s, image, stack)
     else:
         material.update(
             mat, s.region, s.wound_type, image, age=s.age, skin_tone=s.skin_tone,
@@ -1017,7 +1056,8 @@ def _write(obj, w: str, p: Plan, s: Settings, entry, image=None, prev: Prev | No
     differs = values != np.concatenate((cur_leaving, cur_entering))
     writer.set_material(change[differs], values[differs])
     # the wound material wraps the materials its faces showed before it
-    _set_originals(me, mat, n["saved"], writer.face_ints(n["saved"], p.faces))
+    _set_originals(obj, mat, n["saved"], p.faces, writer.face_ints(n["saved"], p.faces),
+                   writer.face_ints)  # fmt: skip
     if mat.name in _MADE:  # as the add-on left it
         _made(w, mat)
 
@@ -1384,6 +1424,7 @@ def remove_wound(obj, name) -> None:
             if me.get(EMPTY_SLOT) and not others and [*me.materials] == [None]:
                 me.materials.pop(index=0)
                 del me[EMPTY_SLOT]
+            kept = {}
             for other in obj.wounds:
                 if other.name == w:
                     continue
@@ -1393,10 +1434,20 @@ def remove_wound(obj, name) -> None:
                     ov[ov == slot] = 0
                     ov[ov > slot] -= 1
                     mesh_bridge.write_face_int(me, key, ov)
-                    if other.material is not None:
-                        lv = mesh_bridge.read_face_int(me, names(other.name, 0)["level_attr"])
-                        if lv is not None:
-                            _set_originals(me, other.material, key, ov[lv >= 0])
+                    kept[key] = (other, ov)
+
+            def read(name, faces):
+                values = kept[name][1] if name in kept else mesh_bridge.read_face_int(me, name)
+                return None if values is None else values[faces]
+
+            # every wound's saved slots are renumbered before any of them is re-wrapped: the
+            # wounds beneath one are read through theirs
+            for key, (other, ov) in kept.items():
+                if other.material is not None:
+                    lv = mesh_bridge.read_face_int(me, names(other.name, 0)["level_attr"])
+                    if lv is not None:
+                        faces_o = np.flatnonzero(lv >= 0)
+                        _set_originals(obj, other.material, key, faces_o, ov[faces_o], read)
         for lvl in range(made_levels(obj, entry) + 1):  # only the groups the wound made
             vg = obj.vertex_groups.get(f"{w}_L{lvl}")
             if vg is not None:

@@ -93,6 +93,16 @@ def border(addon):
     return open_fixture("border.blend", "Border")
 
 
+def layer_tree(name: str = "Wound"):
+    """The node tree of wound material ``name``'s own layer (its ``wound`` group's), where the
+    tests read and rewire the wound's nodes; its group output is named ``output``."""
+    import bpy
+
+    tree = bpy.data.materials[name].node_tree
+    node = tree.nodes.get("wound")
+    return node.node_tree if node is not None and node.bl_idname == "ShaderNodeGroup" else tree
+
+
 def select_faces(obj, faces, active: int | None = None):
     """Enter Edit Mode (face select) with exactly ``faces`` selected and ``active`` (if given)
     the active face, as a user clicks them."""

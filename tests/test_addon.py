@@ -6,7 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import edit_with_active_face, mesh_arrays, object_mode, open_fixture, snapshot
+from conftest import (
+    edit_with_active_face,
+    layer_tree,
+    mesh_arrays,
+    object_mode,
+    open_fixture,
+    snapshot,
+)
 
 bpy = pytest.importorskip("bpy")
 meshtag = pytest.importorskip("meshtag")
@@ -258,7 +265,7 @@ def test_depth_scale_and_region_change_retune_the_live_wound(suzanne):
     w.wound_type = "deep"
     w.depth_scale = 0.5
     assert suzanne.modifiers["Wound"].strength == pytest.approx(-0.5 * (0.05 + 1.2 + 5.0) / 1000)
-    fat = bpy.data.materials["Wound"].node_tree.nodes["fat"]
+    fat = layer_tree().nodes["fat"]
     # the lobules show from 0.3 of the centre depth below the dermis (material.FAT_DEPTH)
     assert fat.inputs["From Min"].default_value == pytest.approx(
         (0.05 + 1.2) / (0.05 + 1.2 + 5.0) + 0.3
@@ -462,11 +469,11 @@ def test_albedo_image_goes_through_the_wound_uv(suzanne):
     add_from_edit_mode(suzanne, suzanne["seed_face"], level=3)
     img = bpy.data.images.new("Scab", 8, 8)
     suzanne.wounds[0].albedo = img
-    nodes = bpy.data.materials["Wound"].node_tree.nodes
+    nodes = layer_tree().nodes
     assert nodes["albedo"].image == img
     assert nodes["albedo_strength"].outputs[0].default_value == 1.0
     assert nodes["uv"].uv_map == "Wound_UV"
-    links = bpy.data.materials["Wound"].node_tree.links
+    links = layer_tree().links
     assert any(lk.from_node == nodes["uv"] and lk.to_node == nodes["albedo"] for lk in links)
     suzanne.wounds[0].albedo = None
     assert nodes["albedo_strength"].outputs[0].default_value == 0.0
@@ -662,7 +669,7 @@ def test_a_look_only_change_leaves_the_mesh_data_bit_identical(suzanne, bridge, 
     object_mode()
     before = exact_state(suzanne)
     mat = suzanne.wounds[0].material
-    crust = mat.node_tree.nodes["p_pack0"].outputs[0].default_value[:]
+    crust = layer_tree(mat.name).nodes["p_pack0"].outputs[0].default_value[:]
     if mode == "EDIT":
         bpy.ops.object.mode_set(mode="EDIT")
     e = suzanne.wounds[0]
@@ -687,7 +694,7 @@ def test_a_look_only_change_leaves_the_mesh_data_bit_identical(suzanne, bridge, 
         if name != seed_attr:
             assert after["attributes"][name] == value, name
     assert face_attr(suzanne.data, seed_attr)[seed] == e.stamp
-    assert mat.node_tree.nodes["p_pack0"].outputs[0].default_value[:] != crust
+    assert layer_tree(mat.name).nodes["p_pack0"].outputs[0].default_value[:] != crust
     assert suzanne.modifiers["Wound"].strength == pytest.approx(-0.5 * (0.05 + 1.2 / 3) / 1000)
     assert rewritten_whole(suzanne, wound) == after
 

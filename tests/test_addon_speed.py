@@ -35,13 +35,13 @@ def _far_face(obj, face: int) -> int:
     return int(np.argmax(np.linalg.norm(centres - centres[face], axis=1)))
 
 
-def _tree(mat, rename=None):
+def _tree(tree, rename=None):
     """Per node (by name): its type, its inputs' and outputs' values, its attribute or UV map
-    name (``rename``d), its group's kind (the group's name without a ``.001`` suffix); and the
-    links."""
+    name (``rename``d), its group's kind (the group's name without a ``.001`` suffix, a wound's
+    layer group as ``layer``); and the links."""
     rename = rename or {}
     nodes = {}
-    for node in mat.node_tree.nodes:
+    for node in tree.nodes:
         values = []
         for sock in list(node.inputs) + list(node.outputs):
             v = getattr(sock, "default_value", None)
@@ -50,11 +50,12 @@ def _tree(mat, rename=None):
                      for p in ("attribute_name", "uv_map"))  # fmt: skip
         group = getattr(node, "node_tree", None)
         group = None if group is None else re.sub(r"\.\d{3}$", "", group.name)
+        group = "layer" if group and group.startswith(".W layer ") else group
         ramp = getattr(node, "color_ramp", None)
         ramp = None if ramp is None else [tuple(e.color) + (e.position,) for e in ramp.elements]
         nodes[node.name] = (node.bl_idname, values, refs, group, ramp)
     links = sorted((lk.from_node.name, lk.from_socket.identifier, lk.to_node.name,
-                    lk.to_socket.identifier) for lk in mat.node_tree.links)  # fmt: skip
+                    lk.to_socket.identifier) for lk in tree.links)  # fmt: skip
     return nodes, links
 
 
@@ -93,13 +94,16 @@ def test_a_later_wounds_material_is_the_one_build_makes(suzanne, wound, addon, l
     )  # fmt: skip
     material.set_unit(ref, wound.skin.mm_to_scene_units(1.0, wound._scale_length(suzanne)))
     try:
-        got, want = _tree(second.material), _tree(ref)
-        assert set(got[0]) == set(want[0])
-        for name in want[0]:
-            assert got[0][name] == want[0][name], name
-        assert got[1] == want[1]
+        mine, theirs = second.material, ref
+        assert material.layer(mine) is not material.layer(first.material)
+        pairs = ((mine.node_tree, theirs.node_tree), (material.layer(mine), material.layer(theirs)))
+        for got, want in ((_tree(a), _tree(b)) for a, b in pairs):
+            assert set(got[0]) == set(want[0])
+            for name in want[0]:
+                assert got[0][name] == want[0][name], name
+            assert got[1] == want[1]
         assert second.material.get(material.ORIGINALS) == ref.get(material.ORIGINALS)
-        refs = {r for node in second.material.node_tree.nodes
+        refs = {r for node in (*mine.node_tree.nodes, *material.layer(mine).nodes)
                 for r in (getattr(node, "attribute_name", None), getattr(node, "uv_map", None))
                 if r}  # fmt: skip
         assert refs and all(r.startswith("Wound.001_") for r in refs), refs
@@ -108,4 +112,4 @@ def test_a_later_wounds_material_is_the_one_build_makes(suzanne, wound, addon, l
     bpy.ops.mesh.remove_wound(name="Wound.001")
     bpy.ops.mesh.remove_wound(name="Wound")
     assert not [m for m in bpy.data.materials if m.name.startswith("Wound")]
-    assert not [g for g in bpy.data.node_groups if g.name.startswith(".W skin")]
+    assert not [g for g in bpy.data.node_groups if g.name.startswith((".W skin", ".W layer W"))]

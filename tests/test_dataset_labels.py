@@ -72,8 +72,9 @@ def cover_pass(path, render_mod) -> np.ndarray:
             continue
         nt = m.node_tree
         emit = nt.nodes.new("ShaderNodeEmission")
-        if "wound cover" in nt.nodes:
-            nt.links.new(nt.nodes["wound cover"].outputs[0], emit.inputs["Color"])
+        cover = render_mod.material.cover(m)
+        if cover is not None:
+            nt.links.new(cover, emit.inputs["Color"])
         else:
             emit.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
         for out in [n for n in nt.nodes if n.type == "OUTPUT_MATERIAL"]:

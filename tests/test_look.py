@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import edit_with_active_face, object_mode, snapshot
+from conftest import edit_with_active_face, layer_tree, object_mode, snapshot
 
 bpy = pytest.importorskip("bpy")
 
@@ -172,7 +172,7 @@ def test_no_material_mesh_keeps_its_surface_outside(suzanne, wound):
     me.attributes["Wound_level"].data.foreach_get("value", lv)
     assert (mi[lv < 0] == 0).all() and (mi[lv >= 0] == 1).all()
     nodes = bpy.data.materials["Wound"].node_tree.nodes
-    groups = [n for n in nodes if n.bl_idname == "ShaderNodeGroup"]
+    groups = [n for n in nodes if n.bl_idname == "ShaderNodeGroup" and n.name != "wound"]
     assert len(groups) == 1 and groups[0].node_tree.name == ".W skin (none)"
     bpy.ops.object.mode_set(mode="EDIT")
     assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
@@ -194,7 +194,8 @@ def test_several_originals_are_wrapped_and_given_back(suzanne, wound):
     before = snapshot(suzanne)
     add(suzanne, seed, level=2)
     nodes = bpy.data.materials["Wound"].node_tree.nodes
-    wrapped = sorted(n.node_tree.name for n in nodes if n.bl_idname == "ShaderNodeGroup")
+    wrapped = sorted(n.node_tree.name for n in nodes
+                     if n.bl_idname == "ShaderNodeGroup" and n.name != "wound")  # fmt: skip
     assert wrapped == [".W skin Lips", ".W skin Skin"]
     assert nodes["orig pick"].inputs[1].default_value == 1.0
     assert nodes["orig saved"].attribute_name == "Wound_saved_material"
@@ -202,6 +203,67 @@ def test_several_originals_are_wrapped_and_given_back(suzanne, wound):
     assert bpy.ops.mesh.remove_wound() == {"FINISHED"}
     object_mode()
     assert snapshot(suzanne) == before
+
+
+def _inline(tree, kind="ShaderNodeBsdfPrincipled") -> int:
+    """How many ``kind`` nodes a render engine compiles for ``tree``: its groups inlined."""
+    return sum(1 if n.bl_idname == kind else
+               _inline(n.node_tree, kind) if n.bl_idname == "ShaderNodeGroup" and n.node_tree
+               else 0 for n in tree.nodes)  # fmt: skip
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2, 3, 4), (2, 4, 0, 3, 1)])
+def test_stacked_wounds_draw_the_ones_beneath_by_their_live_layers(suzanne, wound, order):
+    """Five wounds on one spot over two materials: each wound material draws the wounds
+    beneath it by their own layer groups (no copies), so it compiles one Principled BSDF per
+    wound in the stack and one per original (the copies it made before doubled with each: 2,
+    3, 7, 13, 27); a face showing a wound beneath is followed down through that wound's saved
+    slots to its original; a wound retuned beneath shows retuned in the ones above; removing
+    them in any ``order`` leaves each one left drawing those left beneath it, and in the end
+    gives back exactly the mesh and leaves no group."""
+    material = sys.modules[f"{wound.__name__.rsplit('.', 1)[0]}.material"]
+    me = suzanne.data
+    me.materials.append(bpy.data.materials.new("Lips"))
+    seed = suzanne["seed_face"]
+    c = np.array([p.center[:] for p in me.polygons])
+    mi = (c[:, 0] > c[seed, 0]).astype(np.int32)  # the faces on one side show the second
+    me.polygons.foreach_set("material_index", mi)
+    me.update()
+    near = np.argsort(np.linalg.norm(c - c[seed], axis=1))
+    before = snapshot(suzanne)
+    stack = [add(suzanne, int(near[2 * k]), level=3) for k in range(5)]
+    mats = [e.material for e in stack]
+    level = np.empty((len(stack), len(me.polygons)), np.int32)
+    for e, lv in zip(stack, level, strict=True):
+        me.attributes[f"{e.name}_level"].data.foreach_get("value", lv)
+    assert ((level >= 0).all(axis=0) & (mi == 0)).any() and ((level >= 0).all(axis=0) & mi).any()
+    for k, mat in enumerate(mats):
+        nodes = mat.node_tree.nodes
+        beneath = [n.node_tree for n in nodes if n.name.startswith("orig layer")]
+        assert beneath == [material.layer(m) for m in mats[:k]]  # the live groups, bottom first
+        assert mat.get(material.ORIGINALS).startswith("0=Skin;1=Lips")
+        assert _inline(mat.node_tree) == k + 3  # two originals, the k beneath, its own
+        through = sorted(n.attribute_name for n in nodes if n.name.startswith("orig saved "))
+        assert through == sorted(f"{e.name}_saved_material" for e in stack[:k])
+    # a setting of the bottom wound changes what every material above draws
+    stack[0].wound_type = "burn_full"
+    assert material.value(mats[0], "p_char") == material.look("cheek", "burn_full")["p_char"]
+    for mat in mats[1:]:
+        assert mat.node_tree.nodes["orig layer 0"].node_tree is material.layer(mats[0])
+    names = [e.name for e in stack]
+    edit_with_active_face(suzanne, seed)
+    left = list(range(len(names)))
+    for i in order:
+        assert bpy.ops.mesh.remove_wound(name=names[i]) == {"FINISHED"}
+        left.remove(i)
+        for j in left:  # each draws the ones left beneath it, bottom first
+            nodes = bpy.data.materials[names[j]].node_tree.nodes
+            drawn = [n.node_tree.name for n in nodes if n.name.startswith("orig layer")]
+            assert drawn == [material.LAYER_PREFIX + names[x] for x in left if x < j], (i, j)
+    object_mode()
+    assert snapshot(suzanne) == before
+    assert not [g for g in bpy.data.node_groups if g.name.startswith((".W skin", ".W layer W"))]
+    assert not [m for m in bpy.data.materials if m.name.startswith("Wound")]
 
 
 def test_outline_is_seeded_per_type_and_shared_by_depth_and_mask(suzanne, wound):
@@ -254,7 +316,7 @@ def test_a_type_or_age_change_writes_one_socket(suzanne, wound):
     values as ``look`` gives them."""
     material = sys.modules[f"{wound.__name__.rsplit('.', 1)[0]}.material"]
     e = add(suzanne, suzanne["seed_face"], level=2, wound_type="deep")
-    nodes = e.material.node_tree.nodes
+    nodes = layer_tree(e.material.name).nodes
 
     def sockets():
         out = {}
@@ -340,15 +402,14 @@ def label_image(obj, wound, labels, inside, tmp_path, name):
 def cover_image(tmp_path, name, halo_only=False, scale=1):
     """The wound material's cover (the factor mixing the wound over the skin: its mask inside
     the outline, its halo round it), or its halo alone, rendered as a flat, linear emission."""
-    mat = bpy.data.materials["Wound"]
-    nt = mat.node_tree
+    nt = layer_tree()
     if halo_only:
         factor = nt.nodes["halo cover"].outputs[0]
     else:
         factor = nt.nodes["blend"].inputs[0].links[0].from_socket
     emit = nt.nodes.new("ShaderNodeEmission")
     nt.links.new(factor, emit.inputs["Color"])
-    nt.links.new(emit.outputs[0], nt.nodes["output"].inputs["Surface"])
+    nt.links.new(emit.outputs[0], nt.nodes["output"].inputs[0])
     scene = bpy.context.scene
     scene.view_settings.view_transform = "Raw"
     scene.cycles.samples, width = 1, scene.cycles.filter_width
@@ -361,7 +422,7 @@ def cover_image(tmp_path, name, halo_only=False, scale=1):
         scene.view_settings.view_transform = "Standard"
         scene.cycles.filter_width = width
         nt.nodes.remove(emit)
-        nt.links.new(nt.nodes["blend"].outputs[0], nt.nodes["output"].inputs["Surface"])
+        nt.links.new(nt.nodes["blend"].outputs[0], nt.nodes["output"].inputs[0])
 
 
 def grow_distance(seed, within):
@@ -521,10 +582,10 @@ def flat_wound(wound_type, aspect, size=160, samples=16):
 
 def emitted(tmp_path, name, socket):
     """Material ``Wound``'s ``socket`` rendered as a flat, linear emission (one sample a pixel)."""
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     emit = nt.nodes.new("ShaderNodeEmission")
     nt.links.new(socket, emit.inputs["Color"])
-    nt.links.new(emit.outputs[0], nt.nodes["output"].inputs["Surface"])
+    nt.links.new(emit.outputs[0], nt.nodes["output"].inputs[0])
     # Every other material black for the pass, so that the skin round the wound reads as 0
     # whatever light falls on it (not by its colour under the sun, nor by the near clip plane).
     unlit = []
@@ -548,7 +609,7 @@ def emitted(tmp_path, name, socket):
         scene.view_settings.view_transform = "Standard"
         scene.cycles.samples, scene.cycles.filter_width = samples, width
         nt.nodes.remove(emit)
-        nt.links.new(nt.nodes["blend"].outputs[0], nt.nodes["output"].inputs["Surface"])
+        nt.links.new(nt.nodes["blend"].outputs[0], nt.nodes["output"].inputs[0])
         for m, out, black, was in unlit:
             m.node_tree.nodes.remove(black)
             for socket_was in was:
@@ -563,7 +624,7 @@ def look_of(tmp_path, wound_type, age="fresh", aspect=2.0):
     e = add(obj, face, level=6, level_size=2.0, wound_type=wound_type, age=age, aspect=aspect,
             region="cheek")  # fmt: skip
     after = render(tmp_path, "after")
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
     assert inside.sum() > 400, "the wound fills too little of the view to judge"
     return before, after, inside, e
@@ -679,7 +740,7 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     assert np.median(lum[leather]) < 45.0, f"a light eschar: L* {np.median(lum[leather]):.1f}"
     assert np.median(chroma[leather]) < 20.0, f"a tan eschar: C* {np.median(chroma[leather]):.1f}"
     # the fissures between the plates: dark thin cracks, not bright gaps
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     fissure = emitted(tmp_path, "fissure", nt.nodes["fissures"].outputs[0])[..., 0] > 0.5
     fissure &= core & ~black
     assert 0.01 < fissure.sum() / core.sum() < 0.2, f"fissures: {fissure.sum() / core.sum():.1%}"
@@ -710,7 +771,7 @@ def test_a_full_burn_is_a_dry_eschar_with_char_waxy_patches_and_a_wide_erythema(
     ring = (delta_e(display(before), display(after)) > 6.0) & ~dilate(inside, 1)
     assert ring.sum() > inside.sum(), f"erythema {ring.sum()} px round a {inside.sum()} px burn"
     # matte, dry: no wet sheen, no coat
-    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    inputs = layer_tree().nodes["bsdf"].inputs
     rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
     assert np.median(rough[core]) > 0.8 and rough[core].min() > 0.6, "a glossy eschar"
     coat = display(emitted(tmp_path, "coat", inputs["Coat Weight"].links[0].from_socket))[..., 0]
@@ -724,7 +785,7 @@ def test_a_partial_burn_shows_glossy_blisters_with_peeling_edges_on_a_moist_red_
     c = lab(after)
     lum, chroma = c[..., 0], np.hypot(c[..., 1], c[..., 2])
     core = erode(inside, 2)
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     blister = emitted(tmp_path, "blister", nt.nodes["blister"].outputs[0])[..., 0] > 0.5
     blister &= core
     sizes = components(blister)
@@ -836,7 +897,7 @@ def test_a_scar_has_a_soft_margin_a_sheen_and_the_skins_colour(wound, tmp_path):
     sidebar's age) it blends over several, is smoother than the skin round it and is a pale
     version of the skin, not a wound colour."""
     before, _, inside, e = look_of(tmp_path, "deep", aspect=1.0)
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
 
     def blend_width():
         cover = emitted(tmp_path, "cover", nt.nodes["open cover"].outputs[0])[..., 0]
@@ -874,7 +935,7 @@ def lit_from_above_and_removed(tmp_path, size: int):
     sun.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
     sun.data.energy = 3.0
     after = render(tmp_path, "after")
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     sun.hide_render, world = True, scene.world
     scene.world = None  # only the emission shows
     inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
@@ -920,7 +981,7 @@ def test_a_scar_is_matte_smooth_and_not_speckled_at_few_samples(wound, tmp_path,
     wound-bed subsurface speckled it): within 2 L* of its converged render."""
     _, _, inside, e = look_of(tmp_path, wound_type, aspect=1.0 if wound_type == "deep" else 2.0)
     e.age = "scarred"
-    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    inputs = layer_tree().nodes["bsdf"].inputs
     core = erode(inside, 3)
     rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
     assert 0.3 < np.median(rough[core]) < 0.45, f"scar roughness {np.median(rough[core]):.2f}"
@@ -976,7 +1037,7 @@ def test_a_wet_cut_has_no_mirror_like_spots(wound, tmp_path, wound_type):
     _, _, inside, _ = look_of(
         tmp_path, wound_type, aspect=2.0 if wound_type == "laceration" else 1.0
     )
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     inputs = nt.nodes["bsdf"].inputs
     rough = display(emitted(tmp_path, "rough", inputs["Roughness"].links[0].from_socket))[..., 0]
     assert rough[inside].min() > 0.24, f"mirror-like spots: roughness {rough[inside].min():.2f}"
@@ -1002,7 +1063,7 @@ def test_scars_differ_by_type(wound, tmp_path):
         ys, xs = np.nonzero(seen)
         ev = np.linalg.eigvalsh(np.cov(np.stack([xs, ys]).astype(float)))
         c = lab(display(after))
-        normal = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs["Normal"]
+        normal = layer_tree().nodes["bsdf"].inputs["Normal"]
         tilt = display(emitted(tmp_path, "normal", normal.links[0].from_socket))[..., 2]
         margin = dilate(inside, 2) & ~erode(inside, 4)
         stats[wound_type] = {
@@ -1035,7 +1096,7 @@ def test_an_abrasions_striae_stand_out_in_cycles_at_8_samples(wound, tmp_path):
     obj, face = flat_wound("abrasion", 2.0, size=160, samples=8)
     add(obj, face, level=6, level_size=2.0, wound_type="abrasion", aspect=2.0, region="cheek")
     after = render(tmp_path, "after8")
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
     ratio = anisotropy(luminance(after), erode(inside, 2))
     assert ratio > 2.4, f"faint striae at 8 samples: anisotropy {ratio:.2f}"
@@ -1054,7 +1115,7 @@ def test_an_abrasions_striae_run_straight_on_the_curved_head_in_eevee(wound, tmp
     cam.location = centre + (cam.location - centre) * 0.5
     bpy.data.objects["Sun"].data.energy = 0.7  # not overexposed in EEVEE
     scene.render.resolution_x = scene.render.resolution_y = 160
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     inside = emitted(tmp_path, "inside", nt.nodes["wound cover"].outputs[0])[..., 0] > 0.5
     scene.render.engine = "BLENDER_EEVEE"
     scene.eevee.taa_render_samples = 4
@@ -1086,7 +1147,7 @@ def test_a_fresh_partial_burn_has_a_handful_of_large_translucent_blisters(wound,
     roof lifts off the base (the albedo paler at a blister's edge than at its top). Measured on
     the blister cover (``blister`` > 0.5) and the flat albedo (the BSDF's base colour)."""
     _, _, inside, _ = look_of(tmp_path, "burn_partial", aspect=1.0)
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     core = erode(inside, 2)
     blister = emitted(tmp_path, "blister", nt.nodes["blister"].outputs[0])[..., 0] > 0.5
     blister &= core
@@ -1133,7 +1194,7 @@ def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth
     a compact blob), glistening (low roughness), in the bed's depth only (none where the
     crater is shallow), and partly covered (they fill only part of the deep bed)."""
     _, _, inside, _ = look_of(tmp_path, "deep", aspect=1.0)
-    inputs = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs
+    inputs = layer_tree().nodes["bsdf"].inputs
     core = erode(inside, 4)  # (inside the pale cut epidermis of the rim)
     c = lab(display(emitted(tmp_path, "albedo", inputs["Base Color"].links[0].from_socket)))
     hue = np.degrees(np.arctan2(c[..., 2], c[..., 1]))
@@ -1141,7 +1202,7 @@ def test_a_fresh_deep_wounds_fat_is_pale_rounded_glistening_lobules_in_its_depth
     # yellow, light and clearly coloured
     fat = core & (hue > 55.0) & (hue < 110.0) & (c[..., 0] > 55.0) & (chroma > 22.0)
     assert fat.sum() > 0.01 * core.sum(), f"no fat: {fat.sum()} px"
-    depth = emitted(tmp_path, "depth", bpy.data.materials["Wound"].node_tree.nodes["depth"]
+    depth = emitted(tmp_path, "depth", layer_tree().nodes["depth"]
                     .outputs["Fac"])[..., 0]  # fmt: skip
     shallow = np.percentile(depth[fat], 10)
     assert shallow > 0.35, f"fat in the crater's walls: at depth {shallow:.2f}"
@@ -1172,7 +1233,7 @@ def abrasion_stria(tmp_path):
     """A flat abrasion's ``stria`` factor per pixel and the pixels well inside its outline
     (``core``), turned so that its long axis runs along x, with the core's rows and columns."""
     _, _, inside, _ = look_of(tmp_path, "abrasion")
-    nt = bpy.data.materials["Wound"].node_tree
+    nt = layer_tree()
     stria = emitted(tmp_path, "stria", nt.nodes["stria"].outputs[0])[..., 0]
     core = erode(inside, 3)
     ys, xs = np.nonzero(core)
@@ -1219,7 +1280,7 @@ def test_a_full_burns_scar_is_raised_and_red_a_partial_burns_flatter_and_mostly_
         before, after, inside, _ = look_of(tmp_path, wound_type, "scarred", aspect=1.0)
         core = erode(inside, 2)
         c_b, c_a = lab(display(before)), lab(display(after))
-        normal = bpy.data.materials["Wound"].node_tree.nodes["bsdf"].inputs["Normal"]
+        normal = layer_tree().nodes["bsdf"].inputs["Normal"]
         tilt = display(emitted(tmp_path, "normal", normal.links[0].from_socket))[..., 2]
         stats[wound_type] = {
             "relief": float(np.percentile(1.0 - tilt[core], 90)),

@@ -65,7 +65,7 @@ def _emission_material(name: str, kind: str, value: int, wound_material=None):
         nodes, links = m.node_tree.nodes, m.node_tree.links
         for node in [n for n in nodes if n.type == "OUTPUT_MATERIAL"]:
             nodes.remove(node)
-        cover = nodes[material.COVER_NODE].outputs[0]
+        cover = material.cover(m)
     else:
         m = bpy.data.materials.new(name)
         if m.node_tree is None:
@@ -118,9 +118,7 @@ def _emission_material(name: str, kind: str, value: int, wound_material=None):
 def has_cover(mat) -> bool:
     """Whether ``mat`` is a wound material the label pass can label by (it has the
     ``material.COVER_NODE``)."""
-    return (
-        mat is not None and mat.node_tree is not None and material.COVER_NODE in mat.node_tree.nodes
-    )
+    return material.cover(mat) is not None
 
 
 @contextlib.contextmanager
