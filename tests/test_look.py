@@ -231,11 +231,12 @@ def test_stacked_wounds_draw_the_ones_beneath_by_their_live_layers(suzanne, woun
     me.update()
     near = np.argsort(np.linalg.norm(c - c[seed], axis=1))
     before = snapshot(suzanne)
-    stack = [add(suzanne, int(near[2 * k]), level=3) for k in range(5)]
-    mats = [e.material for e in stack]
-    level = np.empty((len(stack), len(me.polygons)), np.int32)
-    for e, lv in zip(stack, level, strict=True):
-        me.attributes[f"{e.name}_level"].data.foreach_get("value", lv)
+    # (names, not the entries: a collection property's items move when it grows)
+    names = [add(suzanne, int(near[2 * k]), level=3).name for k in range(5)]
+    mats = [bpy.data.materials[w] for w in names]
+    level = np.empty((len(names), len(me.polygons)), np.int32)
+    for w, lv in zip(names, level, strict=True):
+        me.attributes[f"{w}_level"].data.foreach_get("value", lv)
     assert ((level >= 0).all(axis=0) & (mi == 0)).any() and ((level >= 0).all(axis=0) & mi).any()
     for k, mat in enumerate(mats):
         nodes = mat.node_tree.nodes
@@ -244,13 +245,12 @@ def test_stacked_wounds_draw_the_ones_beneath_by_their_live_layers(suzanne, woun
         assert mat.get(material.ORIGINALS).startswith("0=Skin;1=Lips")
         assert _inline(mat.node_tree) == k + 3  # two originals, the k beneath, its own
         through = sorted(n.attribute_name for n in nodes if n.name.startswith("orig saved "))
-        assert through == sorted(f"{e.name}_saved_material" for e in stack[:k])
+        assert through == sorted(f"{w}_saved_material" for w in names[:k])
     # a setting of the bottom wound changes what every material above draws
-    stack[0].wound_type = "burn_full"
+    suzanne.wounds[names[0]].wound_type = "burn_full"
     assert material.value(mats[0], "p_char") == material.look("cheek", "burn_full")["p_char"]
     for mat in mats[1:]:
         assert mat.node_tree.nodes["orig layer 0"].node_tree is material.layer(mats[0])
-    names = [e.name for e in stack]
     edit_with_active_face(suzanne, seed)
     left = list(range(len(names)))
     for i in order:
