@@ -1478,9 +1478,10 @@ def remove_wound(obj, name) -> None:
 def apply_wound(obj, name) -> None:
     """Bake wound ``name``'s displacement into the mesh; the wound stops being live.
 
-    The Displace modifier is applied and the entry removed, with the wound's bookkeeping
-    (``W_seed``, ``W_saved_material``); the vertex groups, ``W_level``, ``W_UV`` and the
-    material stay as ordinary data, so the baked wound keeps its look.
+    The Displace modifier is applied and the entry removed, with the wound's seed stamp
+    (``W_seed``); the vertex groups, ``W_level``, ``W_UV``, ``W_saved_material`` and the
+    material stay as ordinary data, so the baked wound keeps its look (its material picks the
+    materials it wraps by ``W_saved_material``, and a wound above it looks through it).
     """
     check_object(obj)
     entry = _entry(obj, name)
@@ -1502,10 +1503,9 @@ def apply_wound(obj, name) -> None:
         except RuntimeError as exc:  # Blender refused (hidden object, shape keys, ...)
             raise WoundError(f"cannot apply {w!r}: {exc}") from exc
         n = names(w, 0)
-        for key in (n["seed"], n["saved"]):
-            attr = obj.data.attributes.get(key)
-            if attr is not None:
-                obj.data.attributes.remove(attr)
+        attr = obj.data.attributes.get(n["seed"])
+        if attr is not None:
+            obj.data.attributes.remove(attr)
         obj.wounds.remove(obj.wounds.find(w))
         obj.wounds_index = min(obj.wounds_index, len(obj.wounds) - 1)
         _LAST.pop((obj.data.session_uid, w), None)

@@ -281,6 +281,9 @@ def test_apply_bakes_the_displacement(suzanne):
     np.testing.assert_allclose(pos, expect, atol=1e-6)
     assert "Wound" not in suzanne.modifiers and len(suzanne.wounds) == 0
     assert "Wound_L0" in suzanne.vertex_groups and "Wound" in suzanne.data.materials
+    # the baked material still picks its originals by the faces' saved slots
+    assert "Wound_saved_material" in suzanne.data.attributes
+    assert "Wound_seed" not in suzanne.data.attributes
     # the next wound gets a fresh name: the baked one's data is still there
     add_from_edit_mode(suzanne, seed, level=2)
     assert suzanne.wounds[0].name == "Wound.001"
