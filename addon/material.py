@@ -212,6 +212,10 @@ GRANULATION = (0.50, 0.05, 0.05)
 SCAR = (0.85, 0.55, 0.52)  # pale pink, mixed with the skin
 
 BLISTER_MM = 1.5  # a blister's height at its top
+# the fat lobules' cells, in the object's space: a deep wound's bed and walls are a bowl the
+# wound's UV stretches radially (on a nose tip, lobules drawn on the UV came out as long pale
+# shards pointing at the centre); in space they stay round on any slope and keep their size
+LOBULE_MM = 1.3
 
 # Widths of the blends, as fractions of the centre depth.
 INFLAMED_BAND = 0.12
@@ -721,7 +725,7 @@ def build(
 TEMPLATE = ".W layer template"  # a node group
 # the node whose value mixes the wound over the skin (0..1): the batch labels a pixel by it
 COVER_NODE = "wound cover"
-VERSION = 26
+VERSION = 27
 
 
 def _template():
@@ -869,15 +873,22 @@ def _template():
     # yellow and lighter at their tops, glistening (roughness and coat below), in a net of red
     # septa, and partly veiled by a thin pink-white fascia and stained by blood (pools cover
     # them below); a flat yellow by a cell edge's distance read as paint flecks
+    # (cells in space cut by the surface: a point is further from its cell's centre than in a
+    # plane, so a lobule reaches further out than it did on W_UV, up to 0.8 cell units)
     lob_node = b.node("ShaderNodeTexVoronoi", "lobules", feature="F1")
-    b.link(tex_uv, lob_node.inputs["Vector"])
-    lob_node.inputs["Scale"].default_value = 10.0
+    lob_space = b.node("ShaderNodeTexCoord")
+    lob_at = b.node("ShaderNodeVectorMath", "lobule space", operation="MULTIPLY_ADD")
+    b.link(P["p_seed"], lob_at.inputs[0])  # a wound's own lobules (its seed's shift)
+    lob_at.inputs[1].default_value = (1.0, 0.61, 0.37)
+    b.link(lob_space.outputs["Object"], lob_at.inputs[2])
+    b.link(lob_at.outputs["Vector"], lob_node.inputs["Vector"])
+    lob_node.inputs["Scale"].default_value = 1.0 / (LOBULE_MM * 0.001)  # ``set_unit`` sets it
     lob_cell = b.node("ShaderNodeSeparateColor")
     b.link(lob_node.outputs["Color"], lob_cell.inputs[0])
     lob_r = b.math("DIVIDE", lob_node.outputs["Distance"],
-                   b.math("ADD", 0.5, b.math("MULTIPLY", lob_cell.outputs[0], 0.25)))  # fmt: skip
-    lobe = b.ramp(lob_r, 1.0, 0.8)  # 1 inside a lobule, 0 on the septa
-    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.2), P["p_fat"], (0.90, 0.74, 0.40, 1.0))
+                   b.math("ADD", 0.62, b.math("MULTIPLY", lob_cell.outputs[0], 0.22)))  # fmt: skip
+    lobe = b.ramp(lob_r, 1.0, 0.85)  # 1 inside a lobule, 0 on the septa
+    fat_col = b.mix(b.ramp(lob_r, 0.9, 0.3), P["p_fat"], (0.86, 0.67, 0.31, 1.0))
     fat_col = b.mix(b.math("MULTIPLY", bed_noise, 0.2), fat_col, (0.55, 0.16, 0.10, 1.0))
     fascia = b.ramp(sheet_noise, 0.5, 0.62)
     fat_col = b.mix(b.math("MULTIPLY", fascia, 0.45), fat_col, (0.72, 0.44, 0.40, 1.0))
@@ -1306,7 +1317,8 @@ def _set(socket, value) -> None:
 
 
 def set_unit(mat, mm: float) -> None:
-    """Subsurface scale: 1 mm of skin in scene units."""
+    """The lengths the look draws in millimetres (subsurface scale, blister height, fat lobules),
+    for ``mm``: 1 mm in scene units."""
     nodes = nodes_of(mat)
     bsdf = nodes.get("bsdf")
     if bsdf is not None:
@@ -1314,6 +1326,9 @@ def set_unit(mat, mm: float) -> None:
     domes = nodes.get("blister domes")
     if domes is not None:
         _set(domes.inputs["Distance"], BLISTER_MM * mm)
+    lobules = nodes.get("lobules")
+    if lobules is not None and "lobule space" in nodes:  # (older materials draw them on W_UV)
+        _set(lobules.inputs["Scale"], 1.0 / (LOBULE_MM * mm))
 
 
 def remove(mat) -> None:
