@@ -16,8 +16,9 @@ One material ``W`` per wound, on the faces it covers. Its tree has three parts:
    built from the wound's vertex groups (``W_mask``: inside the outline; ``W_depth``: how
    deep the bed is cut, which sets the exposed layer; ``W_halo``: the erythema / bruise round
    it) and from procedural textures on ``W_UV``: scratches and pinpoint bleeding (abrasion),
-   fat lobules (where the cut reaches the subcutis), blood pools and dried crust, blisters and
-   peeling epidermis (partial burn), eschar and char (full burn), granulation and scar (age).
+   fat lobules (where the cut reaches the subcutis; drawn in the object's space, in mm), blood
+   pools and dried crust, blisters and peeling epidermis (partial burn), eschar and char (full
+   burn), granulation and scar (age).
 3. **The blend.** A Mix Shader puts the wound over the shader beneath by the wound's cover
    (mask, or halo times its strength): where both are 0 (the footprint's rim) the face renders
    exactly as what it showed before.
