@@ -566,19 +566,24 @@ LAYER = "wound"  # the material's group node holding its wound's layer (``layer`
 LAYER_PREFIX = ".W layer "  # the layer group's name: LAYER_PREFIX + the wound's name
 
 
+def _layer_node(tree):
+    """The group node ``LAYER`` of a wound material's tree (None: no such group node)."""
+    node = tree.nodes.get(LAYER) if tree is not None else None
+    return node if node is not None and node.bl_idname == "ShaderNodeGroup" else None
+
+
 def layer(mat):
     """The node tree holding wound material ``mat``'s own layer: its ``LAYER`` group's (None
     if it has none: not a wound material, or one made before the layers were groups, whose
     whole tree is the layer)."""
-    tree = mat.node_tree if mat is not None else None
-    node = tree.nodes.get(LAYER) if tree is not None else None
-    return node.node_tree if node is not None and node.bl_idname == "ShaderNodeGroup" else None
+    node = _layer_node(mat.node_tree if mat is not None else None)
+    return node.node_tree if node is not None else None
 
 
-def nodes_of(mat):
-    """The nodes ``update`` retunes: the layer group's, or an older material's own."""
+def look_tree(mat):
+    """The tree ``update`` retunes: the layer group's, or an older material's own."""
     tree = layer(mat)
-    return (tree if tree is not None else mat.node_tree).nodes
+    return tree if tree is not None else mat.node_tree
 
 
 def cover(mat):
@@ -587,8 +592,8 @@ def cover(mat):
     tree = mat.node_tree if mat is not None else None
     if tree is None:
         return None
-    node = tree.nodes.get(LAYER)
-    if node is not None and node.bl_idname == "ShaderNodeGroup" and "Cover" in node.outputs:
+    node = _layer_node(tree)
+    if node is not None and "Cover" in node.outputs:
         return node.outputs["Cover"]
     node = tree.nodes.get(COVER_NODE)
     return node.outputs[0] if node is not None else None
@@ -622,8 +627,8 @@ def set_originals(mat, saved_attr: str, originals: dict, layers=()) -> None:
             bpy.data.node_groups.remove(tree)
     b = _B(nt)
     b.x = 100
-    own = nt.nodes.get(LAYER)
-    if own is not None and own.bl_idname == "ShaderNodeGroup":
+    own = _layer_node(nt)
+    if own is not None:
         shader_in, colour_in = own.inputs["Shader"], own.inputs["Color"]
     else:  # an older material: the layer is the tree itself
         shader_in, colour_in = nt.nodes["blend"].inputs[1], nt.nodes["skin"].inputs[0]
@@ -1243,7 +1248,7 @@ def update(
     seed=0,
 ):
     """Retune an existing wound material for new settings: sets node values, builds nothing."""
-    nodes = nodes_of(mat)
+    nodes = look_tree(mat).nodes
     th = thresholds(region, wound_type)
     th["deeper"] = (th["dermis"][1], max(1.0, th["dermis"][1] + 0.1))
     for key, (lo, hi) in th.items():
@@ -1293,7 +1298,7 @@ if len(COMBOS) > 32:  # a colour ramp holds at most 32 elements
 
 def value(mat, key: str):
     """The value ``p_*`` material ``mat`` holds now (a float, or an RGBA tuple)."""
-    nodes = nodes_of(mat)
+    nodes = look_tree(mat).nodes
     pack = nodes["p_pack0"].outputs[0].default_value
     if key in ("p_tone_on", "p_seed"):
         return pack[1 if key == "p_tone_on" else 2]
@@ -1320,7 +1325,7 @@ def _set(socket, value) -> None:
 def set_unit(mat, mm: float) -> None:
     """The lengths the look draws in millimetres (subsurface scale, blister height, fat lobules),
     for ``mm``: 1 mm in scene units."""
-    nodes = nodes_of(mat)
+    nodes = look_tree(mat).nodes
     bsdf = nodes.get("bsdf")
     if bsdf is not None:
         _set(bsdf.inputs["Subsurface Scale"], mm)

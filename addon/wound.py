@@ -1436,9 +1436,8 @@ def remove_wound(obj, name) -> None:
                     mesh_bridge.write_face_int(me, key, ov)
                     kept[key] = (other, ov)
 
-            def read(name, faces):
-                values = kept[name][1] if name in kept else mesh_bridge.read_face_int(me, name)
-                return None if values is None else values[faces]
+            def read(name, faces):  # (every wound with saved slots is in ``kept``)
+                return kept[name][1][faces] if name in kept else None
 
             # every wound's saved slots are renumbered before any of them is re-wrapped: the
             # wounds beneath one are read through theirs

@@ -94,13 +94,11 @@ def border(addon):
 
 
 def layer_tree(name: str = "Wound"):
-    """The node tree of wound material ``name``'s own layer (its ``wound`` group's), where the
+    """The node tree of wound material ``name``'s own layer (``material.look_tree``), where the
     tests read and rewire the wound's nodes; its group output is named ``output``."""
     import bpy
 
-    tree = bpy.data.materials[name].node_tree
-    node = tree.nodes.get("wound")
-    return node.node_tree if node is not None and node.bl_idname == "ShaderNodeGroup" else tree
+    return sys.modules["wound_synthesis.material"].look_tree(bpy.data.materials[name])
 
 
 def select_faces(obj, faces, active: int | None = None):
